@@ -1,0 +1,42 @@
+#pragma once
+// The grainmesh command line: one binary, one file per subcommand. Each
+// subcommand file registers itself with GRAINMESH_REGISTER_COMMAND, so adding
+// a command touches no shared file.
+#include <CLI/CLI.hpp>
+
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "grainmesh/util/progress.hpp"
+
+namespace grainmesh::cli {
+
+struct GlobalOptions {
+  int verbosity = 0;  // -v raises, -q lowers
+  bool noProgress = false;
+  int exitCode = 0;  // set by a command that finishes without error but must fail (verify)
+};
+
+// Terminal bar with rate and ETA when stderr is a terminal, else a plain
+// line every few seconds (batch jobs).
+std::unique_ptr<ProgressSink> makeProgressSink(const GlobalOptions& options);
+
+using CommandSetup = std::function<void(CLI::App& app, GlobalOptions& options)>;
+struct CommandEntry {
+  int order;  // position in --help
+  CommandSetup setup;
+};
+std::vector<CommandEntry>& commandRegistry();
+
+struct CommandRegistrar {
+  CommandRegistrar(int order, CommandSetup setup) { commandRegistry().push_back({order, std::move(setup)}); }
+};
+
+}  // namespace grainmesh::cli
+
+#define GRAINMESH_CLI_CONCAT2(a, b) a##b
+#define GRAINMESH_CLI_CONCAT(a, b) GRAINMESH_CLI_CONCAT2(a, b)
+#define GRAINMESH_REGISTER_COMMAND(order, fn) \
+  static ::grainmesh::cli::CommandRegistrar GRAINMESH_CLI_CONCAT(registrar_, __LINE__)(order, fn)

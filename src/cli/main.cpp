@@ -1,0 +1,67 @@
+// grainmesh: segmented serial sections in, simplified multi-region boundary
+// surfaces out. Maps library exceptions to the exit codes documented in
+// docs/configuration.md.
+#include <spdlog/sinks/stdout_color_sinks.h>
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <iostream>
+
+#include "cli/cli.hpp"
+#include "grainmesh/errors.hpp"
+
+namespace grainmesh::cli {
+
+std::vector<CommandEntry>& commandRegistry() {
+  static std::vector<CommandEntry> registry;
+  return registry;
+}
+
+}  // namespace grainmesh::cli
+
+int main(int argc, char** argv) {
+  using namespace grainmesh;
+  auto logger = spdlog::stderr_color_mt("grainmesh");
+  logger->set_pattern("%^[%L]%$ %v");
+  spdlog::set_default_logger(logger);
+
+  CLI::App app{"grainmesh: simplified, voxel-accurate boundary surfaces from segmented serial sections"};
+  app.require_subcommand(1);
+  app.set_version_flag("--version", std::string("grainmesh 0.1.0"));
+  cli::GlobalOptions options;
+  app.add_flag("-v,--verbose", [&](int64_t count) { options.verbosity += static_cast<int>(count); },
+               "More log output (repeatable)");
+  app.add_flag("-q,--quiet", [&](int64_t count) { options.verbosity -= static_cast<int>(count); },
+               "Less log output (repeatable)");
+  app.add_flag("--no-progress", options.noProgress, "Do not show progress");
+  app.parse_complete_callback([&] {
+    const spdlog::level::level_enum level =
+        options.verbosity >= 2 ? spdlog::level::trace
+        : options.verbosity == 1 ? spdlog::level::debug
+        : options.verbosity == 0 ? spdlog::level::info
+        : options.verbosity == -1 ? spdlog::level::warn
+                                  : spdlog::level::err;
+    spdlog::set_level(level);
+  });
+
+  auto& registry = cli::commandRegistry();
+  std::sort(registry.begin(), registry.end(), [](const auto& a, const auto& b) { return a.order < b.order; });
+  for (auto& entry : registry) entry.setup(app, options);
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& error) {
+    const int code = app.exit(error);
+    return code == 0 ? 0 : static_cast<int>(ExitCode::kUsage);
+  } catch (const Error& error) {
+    spdlog::error("{}", error.what());
+    return static_cast<int>(error.exitCode());
+  } catch (const std::bad_alloc&) {
+    spdlog::error("out of memory (raise resources.memory_limit or free memory)");
+    return static_cast<int>(ExitCode::kResources);
+  } catch (const std::exception& error) {
+    spdlog::error("internal error: {}", error.what());
+    return static_cast<int>(ExitCode::kInternal);
+  }
+  return options.exitCode;
+}

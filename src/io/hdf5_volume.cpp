@@ -1,0 +1,479 @@
+// HDF5 label volumes (docs/formats.md): /labels int32 (nz, ny, nx), optional
+// /optical float32, spacing/origin attributes (z, y, x), /known_slices.
+// Every slice is a hyperslab read or write, so nothing needs the dense volume.
+#include "io/hdf5_volume.hpp"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <limits>
+#include <optional>
+#include <vector>
+
+#include "grainmesh/errors.hpp"
+#include "grainmesh/util/atomic_file.hpp"
+#include "io/hdf5_handle.hpp"
+#include "io/validate.hpp"
+
+namespace grainmesh {
+namespace detail {
+
+std::recursive_mutex& hdf5Mutex() {
+  static std::recursive_mutex mutex;
+  return mutex;
+}
+
+void quietHdf5Errors() {
+  static std::once_flag once;
+  std::call_once(once, [] { H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr); });
+}
+
+}  // namespace detail
+
+namespace {
+
+using detail::H5Id;
+
+bool linkExists(hid_t file, const std::string& path) {
+  // H5Lexists needs every intermediate group to exist, so walk the path.
+  std::string partial;
+  size_t start = path.front() == '/' ? 1 : 0;
+  while (start <= path.size()) {
+    size_t end = path.find('/', start);
+    if (end == std::string::npos) end = path.size();
+    partial += "/" + path.substr(start, end - start);
+    if (H5Lexists(file, partial.c_str(), H5P_DEFAULT) <= 0) return false;
+    start = end + 1;
+  }
+  return true;
+}
+
+std::vector<hsize_t> datasetShape(hid_t dataset) {
+  H5Id space(H5Dget_space(dataset));
+  const int rank = H5Sget_simple_extent_ndims(space);
+  std::vector<hsize_t> shape(std::max(rank, 0));
+  if (rank > 0) H5Sget_simple_extent_dims(space, shape.data(), nullptr);
+  return shape;
+}
+
+std::string shapeText(const std::vector<hsize_t>& shape) {
+  std::string text = "(";
+  for (size_t i = 0; i < shape.size(); ++i) text += (i ? ", " : "") + std::to_string(shape[i]);
+  return text + ")";
+}
+
+// Reads a small 1-D numeric dataset or attribute of exactly `count` values as doubles.
+std::optional<std::vector<double>> readDoubleAttribute(hid_t object, const char* name, size_t count,
+                                                       const std::string& source) {
+  if (H5Aexists(object, name) <= 0) return std::nullopt;
+  H5Id attribute(H5Aopen(object, name, H5P_DEFAULT));
+  H5Id space(H5Aget_space(attribute));
+  const hssize_t points = H5Sget_simple_extent_npoints(space);
+  H5Id type(H5Aget_type(attribute));
+  const H5T_class_t typeClass = H5Tget_class(type);
+  if (points != static_cast<hssize_t>(count) || (typeClass != H5T_FLOAT && typeClass != H5T_INTEGER)) {
+    throw InputError(fmt::format("{}: attribute '{}' has {} values; expected {} numbers (z, y, x)", source,
+                                 name, points, count));
+  }
+  std::vector<double> values(count);
+  if (H5Aread(attribute, H5T_NATIVE_DOUBLE, values.data()) < 0) {
+    throw InputError(fmt::format("{}: cannot read attribute '{}'", source, name));
+  }
+  return values;
+}
+
+std::vector<double> readDoubleDataset(hid_t file, const std::string& path, size_t count,
+                                      const std::string& source) {
+  H5Id dataset(H5Dopen2(file, path.c_str(), H5P_DEFAULT));
+  if (!dataset.valid()) throw InputError(fmt::format("{}: cannot open dataset {}", source, path));
+  H5Id space(H5Dget_space(dataset));
+  if (H5Sget_simple_extent_npoints(space) != static_cast<hssize_t>(count)) {
+    throw InputError(fmt::format("{}: dataset {} should hold {} values", source, path, count));
+  }
+  std::vector<double> values(count);
+  if (H5Dread(dataset, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, values.data()) < 0) {
+    throw InputError(fmt::format("{}: cannot read dataset {}", source, path));
+  }
+  return values;
+}
+
+H5Id openFileForReading(const std::filesystem::path& path) {
+  detail::quietHdf5Errors();
+  std::error_code ec;
+  if (!std::filesystem::exists(path, ec)) throw InputError(path.string() + ": no such file");
+  if (!std::filesystem::is_regular_file(path, ec)) throw InputError(path.string() + ": not a regular file");
+  const htri_t isHdf5 = H5Fis_hdf5(path.c_str());
+  if (isHdf5 <= 0) {
+    throw InputError(path.string() + ": not an HDF5 file, or unreadable (expected an HDF5 label volume)");
+  }
+  H5Id file(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT));
+  if (!file.valid()) {
+    throw InputError(path.string() + ": cannot open the HDF5 file (truncated or damaged?)");
+  }
+  return file;
+}
+
+// Where the geometry comes from: our attributes, or a DREAM.3D image geometry group.
+struct Hdf5Layout {
+  std::string labelsPath;
+  std::string opticalPath;  // empty: none
+  bool allowTrailingComponent = false;  // DREAM.3D arrays are (z, y, x, 1)
+  std::string dream3dGeometryGroup;     // empty: read spacing/origin attributes
+};
+
+class Hdf5VolumeReader final : public VolumeReader {
+ public:
+  Hdf5VolumeReader(const std::filesystem::path& path, const Hdf5Layout& layout) : source_(path.string()) {
+    std::lock_guard lock(detail::hdf5Mutex());
+    file_ = openFileForReading(path);
+    if (!linkExists(file_, layout.labelsPath)) {
+      throw InputError(fmt::format("{}: no dataset {} (expected the label volume there)", source_,
+                                   layout.labelsPath));
+    }
+    labels_ = H5Id(H5Dopen2(file_, layout.labelsPath.c_str(), H5P_DEFAULT));
+    if (!labels_.valid()) throw InputError(fmt::format("{}: cannot open dataset {}", source_, layout.labelsPath));
+
+    std::vector<hsize_t> shape = datasetShape(labels_);
+    if (layout.allowTrailingComponent && shape.size() == 4 && shape[3] == 1) shape.pop_back();
+    if (shape.size() != 3) {
+      throw InputError(fmt::format("{}: dataset {} has shape {}; expected 3 dimensions (z, y, x){}", source_,
+                                   layout.labelsPath, shapeText(datasetShape(labels_)),
+                                   layout.allowTrailingComponent ? " or (z, y, x, 1)" : ""));
+    }
+    header_.dims = Dims{static_cast<int64_t>(shape[2]), static_cast<int64_t>(shape[1]),
+                        static_cast<int64_t>(shape[0])};
+    rank_ = static_cast<int>(datasetShape(labels_).size());
+
+    H5Id type(H5Dget_type(labels_));
+    if (H5Tget_class(type) != H5T_INTEGER) {
+      throw InputError(fmt::format("{}: dataset {} holds non-integer values; expected int32 labels", source_,
+                                   layout.labelsPath));
+    }
+    const size_t size = H5Tget_size(type);
+    const bool isSigned = H5Tget_sign(type) == H5T_SGN_2;
+    // Types that may hold values outside int32 are read wide and range-checked.
+    wideRead_ = isSigned ? size > 4 : size > 2;
+
+    if (layout.dream3dGeometryGroup.empty()) {
+      if (auto spacing = readDoubleAttribute(labels_, "spacing", 3, source_)) {
+        header_.spacing = {(*spacing)[2], (*spacing)[1], (*spacing)[0]};
+      }
+      if (auto origin = readDoubleAttribute(labels_, "origin", 3, source_)) {
+        header_.origin = {(*origin)[2], (*origin)[1], (*origin)[0]};
+      }
+    } else {
+      readDream3dGeometry(layout.dream3dGeometryGroup);
+    }
+    detail::validateGeometry(source_, header_);
+
+    if (!layout.opticalPath.empty() && linkExists(file_, layout.opticalPath)) {
+      optical_ = H5Id(H5Dopen2(file_, layout.opticalPath.c_str(), H5P_DEFAULT));
+      std::vector<hsize_t> opticalShape = datasetShape(optical_);
+      if (opticalShape != std::vector<hsize_t>(shape.begin(), shape.end())) {
+        throw InputError(fmt::format("{}: optical dataset {} has shape {}; expected the labels' shape {}",
+                                     source_, layout.opticalPath, shapeText(opticalShape), shapeText(shape)));
+      }
+      H5Id opticalType(H5Dget_type(optical_));
+      if (H5Tget_class(opticalType) != H5T_FLOAT) {
+        throw InputError(fmt::format("{}: optical dataset {} is not floating point; expected float32 in [0, 1]",
+                                     source_, layout.opticalPath));
+      }
+      header_.hasOptical = true;
+    }
+
+    if (linkExists(file_, "/known_slices")) {
+      H5Id known(H5Dopen2(file_, "/known_slices", H5P_DEFAULT));
+      H5Id knownType(H5Dget_type(known));
+      if (H5Tget_class(knownType) != H5T_INTEGER) {
+        throw InputError(source_ + ": /known_slices must hold integer slice indices");
+      }
+      H5Id space(H5Dget_space(known));
+      const hssize_t count = H5Sget_simple_extent_npoints(space);
+      header_.knownSlices.resize(static_cast<size_t>(std::max<hssize_t>(count, 0)));
+      if (count > 0 &&
+          H5Dread(known, H5T_NATIVE_INT32, H5S_ALL, H5S_ALL, H5P_DEFAULT, header_.knownSlices.data()) < 0) {
+        throw InputError(source_ + ": cannot read /known_slices");
+      }
+      detail::normalizeKnownSlices(source_, header_.dims.nz, header_.knownSlices);
+    } else {
+      // No list: a slice is known when it holds no -2 at all.
+      std::vector<int32_t> slice(header_.dims.sliceVoxels());
+      for (int64_t z = 0; z < header_.dims.nz; ++z) {
+        readRawLabels(z, slice);
+        if (detail::classifySlice(source_, z, slice, header_.dims.nx) == detail::SliceKind::kKnown) {
+          header_.knownSlices.push_back(static_cast<int32_t>(z));
+        }
+      }
+    }
+  }
+
+  const VolumeHeader& header() const override { return header_; }
+  std::string source() const override { return source_; }
+
+  void readLabels(int64_t z, std::span<int32_t> labels) override {
+    checkSlice(z, labels.size());
+    const bool known = header_.isKnown(z);
+    if (!known) {
+      std::fill(labels.begin(), labels.end(), kUnknownLabel);
+      return;
+    }
+    std::lock_guard lock(detail::hdf5Mutex());
+    readRawLabels(z, labels);
+    detail::validateLabelSlice(source_, z, labels, known, header_.dims.nx);
+  }
+
+  void readOptical(int64_t z, std::span<float> grey) override {
+    if (!header_.hasOptical) throw Error(source_ + ": no optical volume to read");
+    checkSlice(z, grey.size());
+    std::lock_guard lock(detail::hdf5Mutex());
+    H5Id fileSpace = sliceSpace(optical_, z);
+    H5Id memorySpace = memorySliceSpace();
+    if (H5Dread(optical_, H5T_NATIVE_FLOAT, memorySpace, fileSpace, H5P_DEFAULT, grey.data()) < 0) {
+      throw InputError(fmt::format("{}: cannot read optical slice {} (truncated or damaged file?)", source_, z));
+    }
+    detail::validateGreySlice(source_, z, grey, header_.dims.nx);
+  }
+
+ private:
+  void checkSlice(int64_t z, size_t size) const {
+    if (z < 0 || z >= header_.dims.nz || static_cast<int64_t>(size) != header_.dims.sliceVoxels()) {
+      throw Error(fmt::format("{}: slice {} requested with a buffer of {} values", source_, z, size));
+    }
+  }
+
+  H5Id sliceSpace(hid_t dataset, int64_t z) const {
+    H5Id space(H5Dget_space(dataset));
+    std::vector<hsize_t> start(rank_, 0), count(rank_, 1);
+    start[0] = static_cast<hsize_t>(z);
+    count[1] = static_cast<hsize_t>(header_.dims.ny);
+    count[2] = static_cast<hsize_t>(header_.dims.nx);
+    H5Sselect_hyperslab(space, H5S_SELECT_SET, start.data(), nullptr, count.data(), nullptr);
+    return space;
+  }
+
+  H5Id memorySliceSpace() const {
+    const hsize_t count = static_cast<hsize_t>(header_.dims.sliceVoxels());
+    return H5Id(H5Screate_simple(1, &count, nullptr));
+  }
+
+  void readRawLabels(int64_t z, std::span<int32_t> labels) {
+    H5Id fileSpace = sliceSpace(labels_, z);
+    H5Id memorySpace = memorySliceSpace();
+    herr_t status;
+    if (!wideRead_) {
+      status = H5Dread(labels_, H5T_NATIVE_INT32, memorySpace, fileSpace, H5P_DEFAULT, labels.data());
+    } else {
+      wide_.resize(labels.size());
+      status = H5Dread(labels_, H5T_NATIVE_INT64, memorySpace, fileSpace, H5P_DEFAULT, wide_.data());
+      for (size_t i = 0; status >= 0 && i < wide_.size(); ++i) {
+        if (wide_[i] > std::numeric_limits<int32_t>::max() || wide_[i] < std::numeric_limits<int32_t>::min()) {
+          throw InputError(fmt::format("{}: label {} at voxel (x={}, y={}, z={}) does not fit in int32", source_,
+                                       wide_[i], i % header_.dims.nx, i / header_.dims.nx, z));
+        }
+        labels[i] = static_cast<int32_t>(wide_[i]);
+      }
+    }
+    if (status < 0) {
+      throw InputError(fmt::format("{}: cannot read label slice {} (truncated or damaged file?)", source_, z));
+    }
+  }
+
+  void readDream3dGeometry(const std::string& group) {
+    const std::string dimsPath = group + "/DIMENSIONS";
+    if (!linkExists(file_, dimsPath)) {
+      throw InputError(fmt::format("{}: no {} (expected a DREAM.3D image geometry)", source_, dimsPath));
+    }
+    const auto dimensions = readDoubleDataset(file_, dimsPath, 3, source_);  // x, y, z
+    if (static_cast<int64_t>(dimensions[0]) != header_.dims.nx ||
+        static_cast<int64_t>(dimensions[1]) != header_.dims.ny ||
+        static_cast<int64_t>(dimensions[2]) != header_.dims.nz) {
+      throw InputError(fmt::format("{}: geometry DIMENSIONS ({}, {}, {}) do not match the array ({}, {}, {})",
+                                   source_, dimensions[0], dimensions[1], dimensions[2], header_.dims.nx,
+                                   header_.dims.ny, header_.dims.nz));
+    }
+    for (const char* name : {"SPACING", "RESOLUTION"}) {
+      if (linkExists(file_, group + "/" + name)) {
+        const auto spacing = readDoubleDataset(file_, group + "/" + name, 3, source_);
+        header_.spacing = {spacing[0], spacing[1], spacing[2]};
+        break;
+      }
+    }
+    if (linkExists(file_, group + "/ORIGIN")) {
+      const auto origin = readDoubleDataset(file_, group + "/ORIGIN", 3, source_);
+      header_.origin = {origin[0], origin[1], origin[2]};
+    }
+  }
+
+  std::string source_;
+  VolumeHeader header_;
+  H5Id file_, labels_, optical_;
+  int rank_ = 3;
+  bool wideRead_ = false;
+  std::vector<int64_t> wide_;
+};
+
+class Hdf5VolumeWriter final : public VolumeWriter {
+ public:
+  Hdf5VolumeWriter(const std::filesystem::path& path, const VolumeHeader& header,
+                   const VolumeWriteOptions& options)
+      : output_(path), header_(header) {
+    detail::validateGeometry(path.string(), header_);
+    std::lock_guard lock(detail::hdf5Mutex());
+    detail::quietHdf5Errors();
+    file_ = H5Id(H5Fcreate(output_.temporaryPath().c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT));
+    if (!file_.valid()) fail("cannot create the file");
+
+    const hsize_t shape[3] = {static_cast<hsize_t>(header_.dims.nz), static_cast<hsize_t>(header_.dims.ny),
+                              static_cast<hsize_t>(header_.dims.nx)};
+    // One chunk is a slice tile of at most 512x512: slice reads touch only their own chunks.
+    const hsize_t chunk[3] = {1, std::min<hsize_t>(shape[1], 512), std::min<hsize_t>(shape[2], 512)};
+    H5Id space(H5Screate_simple(3, shape, nullptr));
+    H5Id properties(H5Pcreate(H5P_DATASET_CREATE));
+    H5Pset_chunk(properties, 3, chunk);
+    if (options.compressionLevel > 0) {
+      H5Pset_shuffle(properties);
+      H5Pset_deflate(properties, static_cast<unsigned>(std::min(options.compressionLevel, 9)));
+    }
+    const int32_t unknown = kUnknownLabel;
+    H5Pset_fill_value(properties, H5T_NATIVE_INT32, &unknown);
+    labels_ = H5Id(H5Dcreate2(file_, "/labels", H5T_STD_I32LE, space, H5P_DEFAULT, properties, H5P_DEFAULT));
+    if (!labels_.valid()) fail("cannot create /labels");
+    writeAttribute(labels_, "spacing", {header_.spacing[2], header_.spacing[1], header_.spacing[0]});
+    writeAttribute(labels_, "origin", {header_.origin[2], header_.origin[1], header_.origin[0]});
+
+    if (header_.hasOptical) {
+      H5Id opticalProperties(H5Pcopy(properties));
+      const float zero = 0.0f;
+      H5Pset_fill_value(opticalProperties, H5T_NATIVE_FLOAT, &zero);
+      optical_ = H5Id(
+          H5Dcreate2(file_, "/optical", H5T_IEEE_F32LE, space, H5P_DEFAULT, opticalProperties, H5P_DEFAULT));
+      if (!optical_.valid()) fail("cannot create /optical");
+    }
+
+    const hsize_t knownCount = header_.knownSlices.size();
+    H5Id knownSpace(H5Screate_simple(1, &knownCount, nullptr));
+    H5Id known(H5Dcreate2(file_, "/known_slices", H5T_STD_I32LE, knownSpace, H5P_DEFAULT, H5P_DEFAULT,
+                          H5P_DEFAULT));
+    if (!known.valid() || (knownCount > 0 && H5Dwrite(known, H5T_NATIVE_INT32, H5S_ALL, H5S_ALL, H5P_DEFAULT,
+                                                      header_.knownSlices.data()) < 0)) {
+      fail("cannot write /known_slices");
+    }
+    labelsWritten_.assign(header_.dims.nz, false);
+    opticalWritten_.assign(header_.hasOptical ? header_.dims.nz : 0, false);
+  }
+
+  void writeLabels(int64_t z, std::span<const int32_t> labels) override {
+    checkSlice(z, labels.size());
+    std::lock_guard lock(detail::hdf5Mutex());
+    H5Id fileSpace = sliceSpace(labels_, z);
+    const hsize_t count = labels.size();
+    H5Id memorySpace(H5Screate_simple(1, &count, nullptr));
+    if (H5Dwrite(labels_, H5T_NATIVE_INT32, memorySpace, fileSpace, H5P_DEFAULT, labels.data()) < 0) {
+      fail(fmt::format("cannot write label slice {}", z));
+    }
+    labelsWritten_[z] = true;
+  }
+
+  void writeOptical(int64_t z, std::span<const float> grey) override {
+    if (!header_.hasOptical) throw Error(output_.finalPath().string() + ": header declares no optical volume");
+    checkSlice(z, grey.size());
+    std::lock_guard lock(detail::hdf5Mutex());
+    H5Id fileSpace = sliceSpace(optical_, z);
+    const hsize_t count = grey.size();
+    H5Id memorySpace(H5Screate_simple(1, &count, nullptr));
+    if (H5Dwrite(optical_, H5T_NATIVE_FLOAT, memorySpace, fileSpace, H5P_DEFAULT, grey.data()) < 0) {
+      fail(fmt::format("cannot write optical slice {}", z));
+    }
+    opticalWritten_[z] = true;
+  }
+
+  void commit() override {
+    std::lock_guard lock(detail::hdf5Mutex());
+    auto missing = std::find(labelsWritten_.begin(), labelsWritten_.end(), false);
+    if (missing != labelsWritten_.end()) {
+      throw Error(fmt::format("{}: label slice {} was never written", output_.finalPath().string(),
+                              missing - labelsWritten_.begin()));
+    }
+    missing = std::find(opticalWritten_.begin(), opticalWritten_.end(), false);
+    if (missing != opticalWritten_.end()) {
+      throw Error(fmt::format("{}: optical slice {} was never written", output_.finalPath().string(),
+                              missing - opticalWritten_.begin()));
+    }
+    bool ok = labels_.reset();
+    ok = optical_.reset() && ok;
+    ok = H5Fflush(file_, H5F_SCOPE_GLOBAL) >= 0 && ok;
+    ok = file_.reset() && ok;
+    if (!ok) fail("cannot finish the file");
+    output_.commit();
+  }
+
+  ~Hdf5VolumeWriter() override {
+    std::lock_guard lock(detail::hdf5Mutex());
+    labels_.reset();
+    optical_.reset();
+    file_.reset();
+  }
+
+ private:
+  [[noreturn]] void fail(const std::string& what) const {
+    throw ResourceError(fmt::format("{}: {} (disk full or not writable?)", output_.finalPath().string(), what));
+  }
+
+  void checkSlice(int64_t z, size_t size) const {
+    if (z < 0 || z >= header_.dims.nz || static_cast<int64_t>(size) != header_.dims.sliceVoxels()) {
+      throw Error(fmt::format("{}: slice {} written with {} values", output_.finalPath().string(), z, size));
+    }
+  }
+
+  H5Id sliceSpace(hid_t dataset, int64_t z) const {
+    H5Id space(H5Dget_space(dataset));
+    const hsize_t start[3] = {static_cast<hsize_t>(z), 0, 0};
+    const hsize_t count[3] = {1, static_cast<hsize_t>(header_.dims.ny), static_cast<hsize_t>(header_.dims.nx)};
+    H5Sselect_hyperslab(space, H5S_SELECT_SET, start, nullptr, count, nullptr);
+    return space;
+  }
+
+  void writeAttribute(hid_t object, const char* name, std::vector<double> values) {
+    const hsize_t count = values.size();
+    H5Id space(H5Screate_simple(1, &count, nullptr));
+    H5Id attribute(H5Acreate2(object, name, H5T_IEEE_F64LE, space, H5P_DEFAULT, H5P_DEFAULT));
+    if (!attribute.valid() || H5Awrite(attribute, H5T_NATIVE_DOUBLE, values.data()) < 0) {
+      fail(std::string("cannot write attribute ") + name);
+    }
+  }
+
+  AtomicOutputPath output_;
+  VolumeHeader header_;
+  H5Id file_, labels_, optical_;
+  std::vector<bool> labelsWritten_, opticalWritten_;
+};
+
+}  // namespace
+
+std::unique_ptr<VolumeReader> openHdf5VolumeReader(const std::filesystem::path& path,
+                                                   const VolumeReadOptions& options) {
+  Hdf5Layout layout;
+  layout.labelsPath = options.labelsDataset;
+  layout.opticalPath = options.readOptical ? options.opticalDataset : "";
+  return std::make_unique<Hdf5VolumeReader>(path, layout);
+}
+
+std::unique_ptr<VolumeReader> openDream3dVolumeReader(const std::filesystem::path& path,
+                                                      const VolumeReadOptions& options) {
+  // FeatureIds lives at <container>/<attribute matrix>/FeatureIds; the image
+  // geometry at <container>/_SIMPL_GEOMETRY.
+  const std::filesystem::path arrayPath(options.dream3dFeatureIds);
+  Hdf5Layout layout;
+  layout.labelsPath = options.dream3dFeatureIds;
+  layout.allowTrailingComponent = true;
+  layout.dream3dGeometryGroup = arrayPath.parent_path().parent_path().string() + "/_SIMPL_GEOMETRY";
+  return std::make_unique<Hdf5VolumeReader>(path, layout);
+}
+
+std::unique_ptr<VolumeWriter> openHdf5VolumeWriter(const std::filesystem::path& path,
+                                                   const VolumeHeader& header,
+                                                   const VolumeWriteOptions& options) {
+  return std::make_unique<Hdf5VolumeWriter>(path, header, options);
+}
+
+}  // namespace grainmesh

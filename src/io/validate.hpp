@@ -1,0 +1,31 @@
+#pragma once
+// Checks every reader applies, so bad input fails with one message naming the
+// source, the slice and the offending value.
+#include <span>
+#include <string>
+#include <vector>
+
+#include "grainmesh/volume/volume_header.hpp"
+
+namespace grainmesh::detail {
+
+// Sorts the known slice list and rejects duplicates or indices outside [0, nz).
+void normalizeKnownSlices(const std::string& source, int64_t nz, std::vector<int32_t>& knownSlices);
+
+// Spacing must be finite and positive, origin finite, dims positive.
+void validateGeometry(const std::string& source, const VolumeHeader& header);
+
+// A known slice holds labels >= -1 only (-1 is void); an unknown slice is
+// all kUnknownLabel.
+void validateLabelSlice(const std::string& source, int64_t z, std::span<const int32_t> labels,
+                        bool known, int64_t nx);
+
+// Grey values must be finite and in [0, 1].
+void validateGreySlice(const std::string& source, int64_t z, std::span<const float> grey, int64_t nx);
+
+// How a slice without a known-slice list is classified: all unknown, all
+// known, or mixed (an error).
+enum class SliceKind { kKnown, kUnknown };
+SliceKind classifySlice(const std::string& source, int64_t z, std::span<const int32_t> labels, int64_t nx);
+
+}  // namespace grainmesh::detail

@@ -1,0 +1,66 @@
+#include "grainmesh/util/memory.hpp"
+
+#include <fmt/format.h>
+
+#include <cctype>
+#include <cmath>
+#include <fstream>
+#include <string>
+
+#include "grainmesh/errors.hpp"
+
+namespace grainmesh {
+namespace {
+int64_t statusField(const char* name) {
+  std::ifstream status("/proc/self/status");
+  std::string line;
+  const std::string prefix = std::string(name) + ":";
+  while (std::getline(status, line)) {
+    if (line.rfind(prefix, 0) == 0) return std::stoll(line.substr(prefix.size())) * 1024;  // kB
+  }
+  return 0;
+}
+}  // namespace
+
+int64_t peakResidentBytes() { return statusField("VmHWM"); }
+int64_t residentBytes() { return statusField("VmRSS"); }
+
+std::string formatBytes(int64_t bytes) {
+  const char* units[] = {"B", "KiB", "MiB", "GiB", "TiB"};
+  double value = static_cast<double>(bytes);
+  int unit = 0;
+  while (value >= 1024.0 && unit < 4) {
+    value /= 1024.0;
+    ++unit;
+  }
+  return unit == 0 ? fmt::format("{} B", bytes) : fmt::format("{:.1f} {}", value, units[unit]);
+}
+
+int64_t parseBytes(const std::string& text) {
+  size_t pos = 0;
+  double number = 0;
+  try {
+    number = std::stod(text, &pos);
+  } catch (const std::exception&) {
+    throw ConfigError("'" + text + "' is not a size; expected e.g. \"2GiB\", \"512MiB\" or a byte count");
+  }
+  std::string unit;
+  for (; pos < text.size(); ++pos)
+    if (!std::isspace(static_cast<unsigned char>(text[pos]))) unit += static_cast<char>(std::tolower(text[pos]));
+  double factor = 0;
+  if (unit.empty() || unit == "b") factor = 1;
+  else if (unit == "k" || unit == "kib") factor = 1024.0;
+  else if (unit == "kb") factor = 1e3;
+  else if (unit == "m" || unit == "mib") factor = 1024.0 * 1024;
+  else if (unit == "mb") factor = 1e6;
+  else if (unit == "g" || unit == "gib") factor = 1024.0 * 1024 * 1024;
+  else if (unit == "gb") factor = 1e9;
+  else if (unit == "t" || unit == "tib") factor = 1024.0 * 1024 * 1024 * 1024;
+  else if (unit == "tb") factor = 1e12;
+  if (factor == 0 || number < 0 || !std::isfinite(number)) {
+    throw ConfigError("'" + text + "' is not a size; expected e.g. \"2GiB\", \"512MiB\" or a byte count");
+  }
+  return static_cast<int64_t>(number * factor);
+}
+
+}  // namespace grainmesh

@@ -1,0 +1,15 @@
+# One test binary (linking is the slow part), tests mirror src/ one folder per stage.
+find_package(GTest REQUIRED)
+include(GoogleTest)
+file(GLOB_RECURSE test_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*/test_*.cpp)
+add_executable(grainmesh_tests ${test_sources} ${CMAKE_CURRENT_SOURCE_DIR}/test_support.cpp)
+target_include_directories(grainmesh_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/src)
+target_include_directories(grainmesh_tests SYSTEM PRIVATE ${HDF5_INCLUDE_DIRS})
+target_link_libraries(grainmesh_tests PRIVATE grainmesh::core GTest::gtest_main GTest::gmock
+                      ${HDF5_C_LIBRARIES} TIFF::TIFF nlohmann_json::nlohmann_json)
+add_dependencies(grainmesh_tests grainmesh)
+target_compile_definitions(grainmesh_tests PRIVATE
+  GRAINMESH_CLI="$<TARGET_FILE:grainmesh>"
+  GRAINMESH_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  GRAINMESH_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data")
+gtest_discover_tests(grainmesh_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)

@@ -1,0 +1,30 @@
+#pragma once
+// Shared helpers for the test suite: scratch folders, running the CLI, data paths.
+#include <filesystem>
+#include <string>
+
+namespace grainmesh::testing {
+
+// A fresh empty folder under the system temp dir, removed when destroyed.
+class ScratchDir {
+ public:
+  ScratchDir();
+  ~ScratchDir();
+  const std::filesystem::path& path() const { return path_; }
+  std::filesystem::path operator/(const std::string& name) const { return path_ / name; }
+
+ private:
+  std::filesystem::path path_;
+};
+
+struct CommandResult {
+  int exitCode = -1;
+  std::string output;  // stdout and stderr together
+};
+// Runs the grainmesh CLI with `args` (shell-quoted by the caller).
+CommandResult runCli(const std::string& args);
+
+// ../shared/data/NAME, or empty if the shared folder is absent.
+std::filesystem::path sharedDataFile(const std::string& name);
+
+}  // namespace grainmesh::testing
