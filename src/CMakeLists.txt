@@ -1,6 +1,6 @@
 # grainmesh::core: every stage as a library; grainmesh: the CLI on top of it.
 # Sources are globbed per stage folder so a new file needs no edit here.
-set(GRAINMESH_STAGES util io volume interpolate extract simplify pipeline)
+set(GRAINMESH_STAGES util io volume mesh interpolate extract simplify verify pipeline)
 set(core_sources)
 foreach(stage IN LISTS GRAINMESH_STAGES)
   file(GLOB stage_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${stage}/*.cpp)

@@ -22,8 +22,8 @@ ScratchDir::~ScratchDir() {
   std::filesystem::remove_all(path_, ignored);
 }
 
-CommandResult runCli(const std::string& args) {
-  const std::string command = std::string(GRAINMESH_CLI) + " " + args + " 2>&1";
+CommandResult runCli(const std::string& args, const std::string& shellPrefix) {
+  const std::string command = shellPrefix + " " + std::string(GRAINMESH_CLI) + " " + args + " 2>&1";
   CommandResult result;
   FILE* pipe = ::popen(command.c_str(), "r");
   if (!pipe) return result;

@@ -21,8 +21,9 @@ struct CommandResult {
   int exitCode = -1;
   std::string output;  // stdout and stderr together
 };
-// Runs the grainmesh CLI with `args` (shell-quoted by the caller).
-CommandResult runCli(const std::string& args);
+// Runs the grainmesh CLI with `args` (shell-quoted by the caller) through
+// /bin/sh; `shellPrefix` runs first in the same shell (e.g. "ulimit -f 64;").
+CommandResult runCli(const std::string& args, const std::string& shellPrefix = "");
 
 // ../shared/data/NAME, or empty if the shared folder is absent.
 std::filesystem::path sharedDataFile(const std::string& name);

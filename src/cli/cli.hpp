@@ -40,3 +40,18 @@ struct CommandRegistrar {
 #define GRAINMESH_CLI_CONCAT(a, b) GRAINMESH_CLI_CONCAT2(a, b)
 #define GRAINMESH_REGISTER_COMMAND(order, fn) \
   static ::grainmesh::cli::CommandRegistrar GRAINMESH_CLI_CONCAT(registrar_, __LINE__)(order, fn)
+
+#include "grainmesh/pipeline/config.hpp"
+
+namespace grainmesh::cli {
+
+// Options every config-driven command shares: --config FILE and --set k=v.
+struct ConfigOptions {
+  std::string file;
+  std::vector<std::string> assignments;
+};
+void addConfigOptions(CLI::App& command, ConfigOptions& options);
+// Defaults, then the file (if any), then each --set in order.
+Config resolveConfig(const ConfigOptions& options);
+
+}  // namespace grainmesh::cli

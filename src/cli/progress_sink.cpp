@@ -41,7 +41,7 @@ class ConsoleProgress final : public ProgressSink {
     if (!enabled_) return;
     const double seconds = std::chrono::duration<double>(Clock::now() - start_).count();
     if (terminal_) std::fprintf(stderr, "\r\033[K");
-    spdlog::info("{}: done in {:.1f} s", task_, seconds);
+    spdlog::debug("{}: done in {:.1f} s", task_, seconds);
   }
 
  private:

@@ -25,7 +25,12 @@ std::recursive_mutex& hdf5Mutex() {
 
 void quietHdf5Errors() {
   static std::once_flag once;
-  std::call_once(once, [] { H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr); });
+  std::call_once(once, [] {
+    // After a failed write (disk full) HDF5 1.10 can crash closing the broken
+    // dataset again at exit; the process is ending anyway, so skip its atexit.
+    H5dont_atexit();
+    H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+  });
 }
 
 }  // namespace detail
@@ -320,7 +325,10 @@ class Hdf5VolumeWriter final : public VolumeWriter {
     detail::validateGeometry(path.string(), header_);
     std::lock_guard lock(detail::hdf5Mutex());
     detail::quietHdf5Errors();
-    file_ = H5Id(H5Fcreate(output_.temporaryPath().c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT));
+    // Strong close: closing the file also closes datasets a failed write left open.
+    H5Id access(H5Pcreate(H5P_FILE_ACCESS));
+    H5Pset_fclose_degree(access, H5F_CLOSE_STRONG);
+    file_ = H5Id(H5Fcreate(output_.temporaryPath().c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, access));
     if (!file_.valid()) fail("cannot create the file");
 
     const hsize_t shape[3] = {static_cast<hsize_t>(header_.dims.nz), static_cast<hsize_t>(header_.dims.ny),

@@ -198,6 +198,11 @@ void LabelVolume::saveVdb(const std::filesystem::path& path) const {
                                            static_cast<int>(header.dims.nz))));
   labels->insertMeta("grainmesh_known_slices", openvdb::StringMetadata(joinSlices(header.knownSlices)));
   labels->insertMeta("grainmesh_format_version", openvdb::Int32Metadata(1));
+  // Exact copies: the transform's voxelSize() is recomputed and may round.
+  labels->insertMeta("grainmesh_spacing", openvdb::Vec3DMetadata(openvdb::Vec3d(
+                                              header.spacing[0], header.spacing[1], header.spacing[2])));
+  labels->insertMeta("grainmesh_origin", openvdb::Vec3DMetadata(openvdb::Vec3d(
+                                             header.origin[0], header.origin[1], header.origin[2])));
   grids.push_back(labels);
   if (impl_->optical) grids.push_back(impl_->optical);
   {
@@ -246,6 +251,12 @@ LabelVolume LabelVolume::loadVdb(const std::filesystem::path& path) {
   const openvdb::Vec3d origin = transform.indexToWorld(openvdb::Vec3d(0, 0, 0));
   header.spacing = {voxelSize.x(), voxelSize.y(), voxelSize.z()};
   header.origin = {origin.x(), origin.y(), origin.z()};
+  if (auto spacing = impl->labels->getMetadata<openvdb::Vec3DMetadata>("grainmesh_spacing")) {
+    header.spacing = {spacing->value().x(), spacing->value().y(), spacing->value().z()};
+  }
+  if (auto exactOrigin = impl->labels->getMetadata<openvdb::Vec3DMetadata>("grainmesh_origin")) {
+    header.origin = {exactOrigin->value().x(), exactOrigin->value().y(), exactOrigin->value().z()};
+  }
   if (auto known = impl->labels->getMetadata<openvdb::StringMetadata>("grainmesh_known_slices")) {
     std::stringstream text(known->value());
     std::string item;

@@ -1,0 +1,28 @@
+#pragma once
+// A multi-region boundary surface: one non-manifold triangle mesh with shared
+// vertices, every triangle carrying the two regions it separates
+// (docs/formats.md): label0 < label1, and the right-hand normal of
+// (v0, v1, v2) points out of label0 into label1. Void outside = -1.
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+namespace grainmesh {
+
+using Vec3 = std::array<double, 3>;
+
+struct SurfaceMesh {
+  std::vector<Vec3> vertices;  // world coordinates
+  // Deterministic id of the domain element (edge, face, tetrahedron) that
+  // generated each vertex, so separately meshed pieces agree; empty when the
+  // mesh did not come from extraction (e.g. read from a file).
+  std::vector<uint64_t> vertexIds;
+  std::vector<std::array<int32_t, 3>> triangles;
+  std::vector<std::array<int32_t, 2>> triangleLabels;
+
+  std::size_t vertexCount() const { return vertices.size(); }
+  std::size_t triangleCount() const { return triangles.size(); }
+};
+
+}  // namespace grainmesh

@@ -1,0 +1,48 @@
+// grainmesh config: show the resolved configuration or the key reference.
+#include <fmt/format.h>
+
+#include <iostream>
+
+#include "cli/cli.hpp"
+
+namespace grainmesh::cli {
+
+void addConfigOptions(CLI::App& command, ConfigOptions& options) {
+  command.add_option("-c,--config", options.file, "Run configuration (TOML)");
+  command.add_option("--set", options.assignments, "Override a key: section.key=value (repeatable)");
+}
+
+Config resolveConfig(const ConfigOptions& options) {
+  Config config = options.file.empty() ? Config() : Config::load(options.file);
+  for (const std::string& assignment : options.assignments) config.set(assignment);
+  return config;
+}
+
+namespace {
+
+void setup(CLI::App& app, GlobalOptions&) {
+  auto* command = app.add_subcommand("config", "Print the resolved configuration (defaults + file + --set)");
+  auto options = std::make_shared<ConfigOptions>();
+  auto positional = std::make_shared<std::string>();
+  auto keys = std::make_shared<bool>(false);
+  command->add_option("file", *positional, "Run configuration (TOML); same as --config");
+  addConfigOptions(*command, *options);
+  command->add_flag("--print", *keys, "Print the resolved configuration (the default action)")->each([keys](const std::string&) { *keys = false; });
+  command->add_flag("--keys", *keys, "List every key with its type, default and description");
+  command->callback([options, positional, keys] {
+    if (*keys) {
+      for (const ConfigKey& key : Config::schema()) {
+        std::cout << fmt::format("{:32} {:24} {}\n", key.path(), key.defaultToml, key.description);
+      }
+      return;
+    }
+    ConfigOptions resolved = *options;
+    if (!positional->empty()) resolved.file = *positional;
+    std::cout << resolveConfig(resolved).toToml();
+  });
+}
+
+GRAINMESH_REGISTER_COMMAND(90, setup);
+
+}  // namespace
+}  // namespace grainmesh::cli

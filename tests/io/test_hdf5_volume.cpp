@@ -1,0 +1,373 @@
+// HDF5 and DREAM.3D label volumes: round trips, conventions, bad input.
+#include <gtest/gtest.h>
+#include <hdf5.h>
+
+#include <cmath>
+#include <fstream>
+#include <limits>
+#include <numeric>
+
+#include "grainmesh/errors.hpp"
+#include "grainmesh/io/memory_volume.hpp"
+#include "grainmesh/io/volume_io.hpp"
+#include "test_support.hpp"
+
+namespace grainmesh {
+namespace {
+
+using testing::ScratchDir;
+
+MemoryVolume makeVolume(Dims dims, bool optical, std::vector<int32_t> known) {
+  VolumeHeader header;
+  header.dims = dims;
+  header.spacing = {0.5, 0.25, 3.0};
+  header.origin = {1.0, -2.0, 10.0};
+  header.hasOptical = optical;
+  header.knownSlices = known;
+  MemoryVolume volume(header);
+  for (int64_t z = 0; z < dims.nz; ++z) {
+    for (int64_t y = 0; y < dims.ny; ++y) {
+      for (int64_t x = 0; x < dims.nx; ++x) {
+        volume.label(x, y, z) = header.isKnown(z) ? static_cast<int32_t>((x / 2 + 3 * y + 7 * z) % 11) : kUnknownLabel;
+        if (optical) volume.grey(x, y, z) = static_cast<float>((x + y + z) % 10) / 9.0f;
+      }
+    }
+  }
+  return volume;
+}
+
+// Writes a raw HDF5 file with a labels dataset of an arbitrary type, for bad-input tests.
+void writeRawLabels(const std::filesystem::path& path, hid_t fileType, hid_t memoryType, const void* data,
+                    std::vector<hsize_t> shape) {
+  hid_t file = H5Fcreate(path.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT);
+  hid_t space = H5Screate_simple(static_cast<int>(shape.size()), shape.data(), nullptr);
+  hid_t dataset = H5Dcreate2(file, "/labels", fileType, space, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT);
+  H5Dwrite(dataset, memoryType, H5S_ALL, H5S_ALL, H5P_DEFAULT, data);
+  H5Dclose(dataset);
+  H5Sclose(space);
+  H5Fclose(file);
+}
+
+void expectSameVolume(MemoryVolume& expected, VolumeReader& actual) {
+  const VolumeHeader& a = expected.header();
+  const VolumeHeader& b = actual.header();
+  ASSERT_EQ(a.dims, b.dims);
+  EXPECT_EQ(a.spacing, b.spacing);
+  EXPECT_EQ(a.origin, b.origin);
+  EXPECT_EQ(a.knownSlices, b.knownSlices);
+  ASSERT_EQ(a.hasOptical, b.hasOptical);
+  MemoryVolume copy = MemoryVolume::readAll(actual);
+  EXPECT_EQ(expected.labels(), copy.labels());
+  EXPECT_EQ(expected.optical(), copy.optical());
+}
+
+TEST(Hdf5Volume, RoundTripKeepsLabelsGreySpacingAndKnownSlices) {
+  ScratchDir dir;
+  MemoryVolume volume = makeVolume({7, 5, 9}, true, {0, 4, 8});
+  auto writer = openVolumeWriter(dir / "v.h5", volume.header());
+  copyVolume(volume, *writer);
+  writer->commit();
+  auto reader = openVolumeReader(dir / "v.h5");
+  expectSameVolume(volume, *reader);
+}
+
+TEST(Hdf5Volume, StoresAttributesInZyxOrderPerConventions) {
+  ScratchDir dir;
+  MemoryVolume volume = makeVolume({4, 3, 2}, false, {0, 1});
+  auto writer = openVolumeWriter(dir / "v.h5", volume.header());
+  copyVolume(volume, *writer);
+  writer->commit();
+  hid_t file = H5Fopen((dir / "v.h5").c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+  hid_t dataset = H5Dopen2(file, "/labels", H5P_DEFAULT);
+  hid_t space = H5Dget_space(dataset);
+  hsize_t shape[3];
+  ASSERT_EQ(H5Sget_simple_extent_dims(space, shape, nullptr), 3);
+  EXPECT_EQ(shape[0], 2u);  // z
+  EXPECT_EQ(shape[1], 3u);  // y
+  EXPECT_EQ(shape[2], 4u);  // x
+  hid_t attribute = H5Aopen(dataset, "spacing", H5P_DEFAULT);
+  double spacing[3];
+  H5Aread(attribute, H5T_NATIVE_DOUBLE, spacing);
+  EXPECT_EQ(spacing[0], 3.0);   // sz
+  EXPECT_EQ(spacing[2], 0.5);   // sx
+  hid_t type = H5Dget_type(dataset);
+  EXPECT_TRUE(H5Tequal(type, H5T_STD_I32LE) > 0);
+  int32_t first[4];
+  hsize_t start[3] = {0, 1, 0}, count[3] = {1, 1, 4};
+  H5Sselect_hyperslab(space, H5S_SELECT_SET, start, nullptr, count, nullptr);
+  hsize_t memoryCount = 4;
+  hid_t memory = H5Screate_simple(1, &memoryCount, nullptr);
+  H5Dread(dataset, H5T_NATIVE_INT32, memory, space, H5P_DEFAULT, first);
+  for (int x = 0; x < 4; ++x) EXPECT_EQ(first[x], volume.label(x, 1, 0));  // x varies fastest
+  H5Sclose(memory);
+  H5Tclose(type);
+  H5Aclose(attribute);
+  H5Sclose(space);
+  H5Dclose(dataset);
+  H5Fclose(file);
+}
+
+TEST(Hdf5Volume, WithoutKnownSliceListAllMinusTwoSlicesAreUnknown) {
+  ScratchDir dir;
+  std::vector<int32_t> data(2 * 3 * 4, 5);
+  std::fill(data.begin() + 12, data.end(), kUnknownLabel);  // slice 1 unknown
+  writeRawLabels(dir / "v.h5", H5T_STD_I32LE, H5T_NATIVE_INT32, data.data(), {2, 3, 4});
+  auto reader = openVolumeReader(dir / "v.h5");
+  EXPECT_EQ(reader->header().knownSlices, std::vector<int32_t>{0});
+  EXPECT_EQ(reader->header().spacing, (std::array<double, 3>{1.0, 1.0, 1.0}));
+  EXPECT_FALSE(reader->header().hasOptical);
+}
+
+TEST(Hdf5Volume, AcceptsNarrowIntegerTypes) {
+  ScratchDir dir;
+  std::vector<uint16_t> data(2 * 2 * 2, 65535);
+  writeRawLabels(dir / "v.h5", H5T_STD_U16LE, H5T_NATIVE_UINT16, data.data(), {2, 2, 2});
+  auto reader = openVolumeReader(dir / "v.h5");
+  std::vector<int32_t> slice(4);
+  reader->readLabels(0, slice);
+  EXPECT_EQ(slice[0], 65535);
+}
+
+TEST(Hdf5VolumeBadInput, MissingFileNamesThePath) {
+  try {
+    openVolumeReader("/nonexistent/volume.h5");
+    FAIL();
+  } catch (const InputError& error) {
+    EXPECT_NE(std::string(error.what()).find("/nonexistent/volume.h5"), std::string::npos);
+  }
+}
+
+TEST(Hdf5VolumeBadInput, FloatLabelsAreRejected) {
+  ScratchDir dir;
+  std::vector<float> data(8, 1.0f);
+  writeRawLabels(dir / "v.h5", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, data.data(), {2, 2, 2});
+  EXPECT_THROW(openVolumeReader(dir / "v.h5"), InputError);
+}
+
+TEST(Hdf5VolumeBadInput, WrongRankIsRejected) {
+  ScratchDir dir;
+  std::vector<int32_t> data(4, 1);
+  writeRawLabels(dir / "v.h5", H5T_STD_I32LE, H5T_NATIVE_INT32, data.data(), {2, 2});
+  EXPECT_THROW(openVolumeReader(dir / "v.h5"), InputError);
+}
+
+TEST(Hdf5VolumeBadInput, LabelsBelowMinusTwoAreRejected) {
+  ScratchDir dir;
+  std::vector<int32_t> data(8, 1);
+  data[5] = -7;
+  writeRawLabels(dir / "v.h5", H5T_STD_I32LE, H5T_NATIVE_INT32, data.data(), {2, 2, 2});
+  auto reader = openVolumeReader(dir / "v.h5");
+  std::vector<int32_t> slice(4);
+  reader->readLabels(0, slice);
+  try {
+    reader->readLabels(1, slice);
+    FAIL();
+  } catch (const InputError& error) {
+    EXPECT_NE(std::string(error.what()).find("-7"), std::string::npos);
+    EXPECT_NE(std::string(error.what()).find("z=1"), std::string::npos);
+  }
+}
+
+TEST(Hdf5VolumeBadInput, LabelsAboveInt32MaxAreRejected) {
+  ScratchDir dir;
+  std::vector<int64_t> data(8, 1);
+  data[2] = int64_t{std::numeric_limits<int32_t>::max()} + 1;
+  writeRawLabels(dir / "v.h5", H5T_STD_I64LE, H5T_NATIVE_INT64, data.data(), {2, 2, 2});
+  // The open-time scan (no /known_slices) already reads every slice.
+  EXPECT_THROW(openVolumeReader(dir / "v.h5"), InputError);
+}
+
+TEST(Hdf5VolumeBadInput, PartlySegmentedSliceIsRejected) {
+  ScratchDir dir;
+  std::vector<int32_t> data(8, 1);
+  data[1] = kUnknownLabel;
+  writeRawLabels(dir / "v.h5", H5T_STD_I32LE, H5T_NATIVE_INT32, data.data(), {2, 2, 2});
+  EXPECT_THROW(openVolumeReader(dir / "v.h5"), InputError);
+}
+
+TEST(Hdf5VolumeBadInput, NanOrNegativeGreyIsRejected) {
+  for (float bad : {std::nanf(""), -0.5f, 1.5f}) {
+    ScratchDir dir;
+    MemoryVolume volume = makeVolume({3, 3, 2}, true, {0, 1});
+    volume.grey(1, 1, 1) = bad;
+    // Write through the raw API: our writer would happily store it.
+    auto writer = openVolumeWriter(dir / "v.h5", volume.header());
+    copyVolume(volume, *writer);
+    writer->commit();
+    auto reader = openVolumeReader(dir / "v.h5");
+    std::vector<float> grey(9);
+    reader->readOptical(0, grey);
+    EXPECT_THROW(reader->readOptical(1, grey), InputError) << bad;
+  }
+}
+
+TEST(Hdf5VolumeBadInput, OpticalOfAnotherShapeIsRejected) {
+  ScratchDir dir;
+  std::vector<int32_t> labels(8, 1);
+  writeRawLabels(dir / "v.h5", H5T_STD_I32LE, H5T_NATIVE_INT32, labels.data(), {2, 2, 2});
+  hid_t file = H5Fopen((dir / "v.h5").c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
+  hsize_t shape[3] = {2, 2, 3};
+  hid_t space = H5Screate_simple(3, shape, nullptr);
+  hid_t dataset = H5Dcreate2(file, "/optical", H5T_IEEE_F32LE, space, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT);
+  H5Dclose(dataset);
+  H5Sclose(space);
+  H5Fclose(file);
+  EXPECT_THROW(openVolumeReader(dir / "v.h5"), InputError);
+}
+
+TEST(Hdf5VolumeBadInput, TruncatedFileIsRejected) {
+  ScratchDir dir;
+  MemoryVolume volume = makeVolume({64, 64, 8}, true, {0, 1, 2, 3, 4, 5, 6, 7});
+  auto writer = openVolumeWriter(dir / "v.h5", volume.header());
+  copyVolume(volume, *writer);
+  writer->commit();
+  std::filesystem::resize_file(dir / "v.h5", std::filesystem::file_size(dir / "v.h5") / 2);
+  EXPECT_THROW(
+      {
+        auto reader = openVolumeReader(dir / "v.h5");
+        MemoryVolume::readAll(*reader);
+      },
+      InputError);
+}
+
+TEST(Hdf5VolumeBadInput, NotAnHdf5File) {
+  ScratchDir dir;
+  {
+    std::ofstream text(dir / "v.h5");
+    text << "hello";
+  }
+  EXPECT_THROW(openVolumeReader(dir / "v.h5"), InputError);
+}
+
+TEST(Hdf5VolumeBadInput, DuplicateOrOutOfRangeKnownSlices) {
+  for (std::vector<int32_t> known : {std::vector<int32_t>{0, 0}, std::vector<int32_t>{0, 5}}) {
+    ScratchDir dir;
+    std::vector<int32_t> labels(8, 1);
+    writeRawLabels(dir / "v.h5", H5T_STD_I32LE, H5T_NATIVE_INT32, labels.data(), {2, 2, 2});
+    hid_t file = H5Fopen((dir / "v.h5").c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
+    hsize_t count = known.size();
+    hid_t space = H5Screate_simple(1, &count, nullptr);
+    hid_t dataset = H5Dcreate2(file, "/known_slices", H5T_STD_I32LE, space, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT);
+    H5Dwrite(dataset, H5T_NATIVE_INT32, H5S_ALL, H5S_ALL, H5P_DEFAULT, known.data());
+    H5Dclose(dataset);
+    H5Sclose(space);
+    H5Fclose(file);
+    EXPECT_THROW(openVolumeReader(dir / "v.h5"), InputError);
+  }
+}
+
+TEST(Hdf5Writer, UncommittedWriterLeavesNoFile) {
+  ScratchDir dir;
+  MemoryVolume volume = makeVolume({4, 4, 4}, false, {0, 1, 2, 3});
+  {
+    auto writer = openVolumeWriter(dir / "v.h5", volume.header());
+    std::vector<int32_t> slice(16, 1);
+    writer->writeLabels(0, slice);
+  }
+  EXPECT_FALSE(std::filesystem::exists(dir / "v.h5"));
+  EXPECT_TRUE(std::filesystem::is_empty(dir.path()));
+}
+
+TEST(Hdf5Writer, CommitWithMissingSlicesFailsAndLeavesNoFile) {
+  ScratchDir dir;
+  MemoryVolume volume = makeVolume({4, 4, 4}, false, {0, 1, 2, 3});
+  {
+    auto writer = openVolumeWriter(dir / "v.h5", volume.header());
+    std::vector<int32_t> slice(16, 1);
+    writer->writeLabels(0, slice);
+    EXPECT_THROW(writer->commit(), Error);
+  }
+  EXPECT_FALSE(std::filesystem::exists(dir / "v.h5"));
+}
+
+TEST(Hdf5Writer, ReplacesAnExistingFileOnlyOnCommit) {
+  ScratchDir dir;
+  MemoryVolume first = makeVolume({4, 4, 2}, false, {0, 1});
+  auto writer = openVolumeWriter(dir / "v.h5", first.header());
+  copyVolume(first, *writer);
+  writer->commit();
+  const auto sizeBefore = std::filesystem::file_size(dir / "v.h5");
+  {
+    MemoryVolume second = makeVolume({40, 40, 2}, false, {0, 1});
+    auto failing = openVolumeWriter(dir / "v.h5", second.header());
+    std::vector<int32_t> slice(1600, 2);
+    failing->writeLabels(0, slice);
+  }  // abandoned
+  EXPECT_EQ(std::filesystem::file_size(dir / "v.h5"), sizeBefore);
+  auto reader = openVolumeReader(dir / "v.h5");
+  EXPECT_EQ(reader->header().dims, (Dims{4, 4, 2}));
+}
+
+// DREAM.3D: FeatureIds (z, y, x, 1) with the image geometry beside it.
+void writeDream3d(const std::filesystem::path& path, const std::vector<int32_t>& ids, Dims dims,
+                  std::array<float, 3> spacing, std::array<float, 3> origin) {
+  hid_t file = H5Fcreate(path.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT);
+  hid_t properties = H5Pcreate(H5P_LINK_CREATE);
+  H5Pset_create_intermediate_group(properties, 1);
+  hsize_t shape[4] = {static_cast<hsize_t>(dims.nz), static_cast<hsize_t>(dims.ny), static_cast<hsize_t>(dims.nx), 1};
+  hid_t space = H5Screate_simple(4, shape, nullptr);
+  hid_t dataset = H5Dcreate2(file, "/DataContainers/ImageDataContainer/CellData/FeatureIds", H5T_STD_I32LE, space,
+                             properties, H5P_DEFAULT, H5P_DEFAULT);
+  H5Dwrite(dataset, H5T_NATIVE_INT32, H5S_ALL, H5S_ALL, H5P_DEFAULT, ids.data());
+  H5Dclose(dataset);
+  H5Sclose(space);
+  auto writeVector = [&](const char* name, hid_t type, hid_t memoryType, const void* data) {
+    hsize_t three = 3;
+    hid_t vectorSpace = H5Screate_simple(1, &three, nullptr);
+    const std::string fullName = std::string("/DataContainers/ImageDataContainer/_SIMPL_GEOMETRY/") + name;
+    hid_t vector = H5Dcreate2(file, fullName.c_str(), type, vectorSpace, properties, H5P_DEFAULT, H5P_DEFAULT);
+    H5Dwrite(vector, memoryType, H5S_ALL, H5S_ALL, H5P_DEFAULT, data);
+    H5Dclose(vector);
+    H5Sclose(vectorSpace);
+  };
+  const int64_t dimensions[3] = {dims.nx, dims.ny, dims.nz};
+  writeVector("DIMENSIONS", H5T_STD_I64LE, H5T_NATIVE_INT64, dimensions);
+  writeVector("SPACING", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, spacing.data());
+  writeVector("ORIGIN", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, origin.data());
+  H5Pclose(properties);
+  H5Fclose(file);
+}
+
+TEST(Dream3dVolume, ReadsFeatureIdsAndGeometry) {
+  ScratchDir dir;
+  const Dims dims{5, 4, 3};
+  std::vector<int32_t> ids(dims.voxels());
+  std::iota(ids.begin(), ids.end(), 0);
+  writeDream3d(dir / "grains.dream3d", ids, dims, {0.5f, 0.5f, 2.0f}, {1.0f, 2.0f, 3.0f});
+  auto reader = openVolumeReader(dir / "grains.dream3d");
+  EXPECT_EQ(reader->header().dims, dims);
+  EXPECT_EQ(reader->header().spacing, (std::array<double, 3>{0.5, 0.5, 2.0}));
+  EXPECT_EQ(reader->header().origin, (std::array<double, 3>{1.0, 2.0, 3.0}));
+  EXPECT_EQ(reader->header().knownSlices.size(), 3u);
+  MemoryVolume copy = MemoryVolume::readAll(*reader);
+  EXPECT_EQ(copy.labels(), ids);
+}
+
+TEST(Dream3dVolume, ConfigurableArrayPathAndClearErrorWhenMissing) {
+  ScratchDir dir;
+  const Dims dims{2, 2, 2};
+  writeDream3d(dir / "g.dream3d", std::vector<int32_t>(8, 1), dims, {1, 1, 1}, {0, 0, 0});
+  VolumeReadOptions options;
+  options.dream3dFeatureIds = "/DataContainers/Other/CellData/FeatureIds";
+  try {
+    openVolumeReader(dir / "g.dream3d", options);
+    FAIL();
+  } catch (const InputError& error) {
+    EXPECT_NE(std::string(error.what()).find("/DataContainers/Other/CellData/FeatureIds"), std::string::npos);
+  }
+}
+
+TEST(SharedData, FerriteSectionsFollowTheConventions) {
+  const auto path = testing::sharedDataFile("ferrite_ebsd.h5");
+  if (path.empty()) GTEST_SKIP() << "../shared/data not present";
+  auto reader = openVolumeReader(path);
+  EXPECT_EQ(reader->header().dims, (Dims{35, 40, 59}));
+  EXPECT_TRUE(reader->header().hasOptical);
+  EXPECT_TRUE(reader->header().fullySegmented());
+  EXPECT_NEAR(reader->header().spacing[2], 0.12, 1e-12);
+  const LabelSummary summary = summarizeLabels(*reader);
+  EXPECT_EQ(summary.distinctLabels, 99);
+}
+
+}  // namespace
+}  // namespace grainmesh
