@@ -3,6 +3,7 @@
 #include <algorithm>
 
 #include "grainmesh/errors.hpp"
+#include "grainmesh/io/tiff_stack.hpp"
 
 namespace grainmesh {
 namespace {
@@ -50,7 +51,34 @@ std::unique_ptr<VolumeReader> openInput(const Config& config) {
   options.opticalDataset = config.getString("input.optical_dataset");
   options.dream3dFeatureIds = config.getString("input.dream3d_feature_ids");
   options.readOptical = config.getBool("input.read_optical");
-  std::unique_ptr<VolumeReader> reader = openVolumeReader(path, options);
+  const bool tiffStack = options.format == VolumeFormat::kTiffStack ||
+                         (options.format == VolumeFormat::kAuto &&
+                          (std::filesystem::is_directory(path) || path.find_first_of("*?") != std::string::npos ||
+                           formatFromPath(path) == VolumeFormat::kTiffStack));
+  std::unique_ptr<VolumeReader> reader;
+  if (tiffStack) {
+    TiffStackOptions stack;
+    stack.labelFiles = listTiffFiles(path);
+    for (int64_t index : config.getIntArray("input.slice_indices")) stack.sliceIndices.push_back(static_cast<int32_t>(index));
+    const std::string grey = config.getString("input.grey");
+    if (!grey.empty() && options.readOptical) {
+      stack.greyFiles = listTiffFiles(grey);
+      for (int64_t index : config.getIntArray("input.grey_slice_indices")) {
+        stack.greySliceIndices.push_back(static_cast<int32_t>(index));
+      }
+    }
+    stack.sliceSpacing = config.getFloat("input.slice_spacing");
+    const std::vector<double> pixel = config.getFloatArray("input.pixel_spacing");
+    const std::vector<double> origin = config.getFloatArray("input.origin");
+    if (pixel.size() != 2) throw ConfigError("input.pixel_spacing (" + config.origin("input.pixel_spacing") + "): expected two numbers [x, y]");
+    if (origin.size() != 3) throw ConfigError("input.origin (" + config.origin("input.origin") + "): expected three numbers [x, y, z]");
+    stack.pixelSpacingX = pixel[0];
+    stack.pixelSpacingY = pixel[1];
+    stack.origin = {origin[0], origin[1], origin[2]};
+    reader = openTiffStackReader(stack);
+  } else {
+    reader = openVolumeReader(path, options);
+  }
   const int64_t background = config.getInt("input.background_label");
   if (background >= 0) reader = mapBackgroundToVoid(std::move(reader), static_cast<int32_t>(background));
   return reader;

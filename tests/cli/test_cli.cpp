@@ -5,6 +5,7 @@
 
 #include "grainmesh/errors.hpp"
 #include "grainmesh/io/memory_volume.hpp"
+#include "grainmesh/io/tiff_stack.hpp"
 #include "grainmesh/io/volume_io.hpp"
 #include "test_support.hpp"
 
@@ -111,6 +112,36 @@ TEST(Cli, FullDiskIsAResourceErrorAndLeavesNoPartialFile) {
   for (const auto& entry : std::filesystem::directory_iterator(dir.path())) {
     EXPECT_EQ(entry.path().filename().string().find(".tmp-"), std::string::npos) << entry.path();
   }
+}
+
+}  // namespace
+}  // namespace grainmesh
+
+namespace grainmesh {
+namespace {
+
+TEST(Cli, IngestReadsATiffStackFromAFolderWithSpacingFromTheConfig) {
+  testing::ScratchDir dir;
+  std::filesystem::create_directories(dir / "stack");
+  const int64_t nx = 6, ny = 5;
+  for (int index : {3, 5, 9}) {
+    std::vector<int32_t> labels(nx * ny, index);
+    writeTiffLabels(dir / "stack" / ("slice_" + std::to_string(index) + ".tif"), labels, nx, ny, TiffWriteOptions{});
+  }
+  const auto result = testing::runCli("-q ingest " + (dir / "stack").string() +
+                                      " --set input.slice_spacing=2.5 --set input.pixel_spacing=[0.5,0.5] -o " +
+                                      (dir / "v.h5").string());
+  ASSERT_EQ(result.exitCode, 0) << result.output;
+  auto reader = openVolumeReader(dir / "v.h5");
+  EXPECT_EQ(reader->header().dims, (Dims{6, 5, 7}));
+  EXPECT_EQ(reader->header().knownSlices, (std::vector<int32_t>{0, 2, 6}));
+  EXPECT_DOUBLE_EQ(reader->header().spacing[2], 2.5);
+  EXPECT_DOUBLE_EQ(reader->header().origin[2], 7.5);
+  std::vector<int32_t> slice(nx * ny);
+  reader->readLabels(6, slice);
+  EXPECT_EQ(slice[0], 9);
+  reader->readLabels(1, slice);
+  EXPECT_EQ(slice[0], kUnknownLabel);
 }
 
 }  // namespace

@@ -49,7 +49,7 @@ struct VolumeReadOptions {
 
 struct VolumeWriteOptions {
   VolumeFormat format = VolumeFormat::kAuto;
-  int compressionLevel = 4;  // HDF5 deflate level
+  int compressionLevel = 1;  // HDF5 deflate level (1: nearly the size of 4 at half the time)
 };
 
 // Picks the reader from the file extension (.h5/.hdf5, .dream3d, .vdb).
