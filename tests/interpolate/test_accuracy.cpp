@@ -26,7 +26,7 @@ TEST(InterpolateAccuracy, IdenticalVolumesScorePerfectly) {
   EXPECT_EQ(score.scoredVoxels, 8);
   EXPECT_DOUBLE_EQ(score.voxelAccuracy, 1.0);
   EXPECT_DOUBLE_EQ(score.meanDice, 1.0);
-  EXPECT_EQ(score.regions, 2);  // labels 2 and 3 on slices 1 and 2
+  EXPECT_EQ(score.regions, 3);  // labels 1, 2 and 3 on slices 1 and 2
 }
 
 TEST(InterpolateAccuracy, KnownSlicesAreNotScoredAndDiceIsPerRegion) {

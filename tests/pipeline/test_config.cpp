@@ -103,7 +103,9 @@ TEST(Config, EveryKeyIsDocumented) {
   std::stringstream text;
   text << stream.rdbuf();
   for (const ConfigKey& key : Config::schema()) {
-    EXPECT_NE(text.str().find("`" + key.path() + "`"), std::string::npos) << key.path() << " missing from docs";
+    std::string needle = "`";
+    needle.append(key.path()).append("`");
+    EXPECT_NE(text.str().find(needle), std::string::npos) << key.path() << " missing from docs";
   }
 }
 
