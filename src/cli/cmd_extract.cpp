@@ -6,6 +6,8 @@
 #include <sys/resource.h>
 
 #include <chrono>
+#include <cmath>
+#include <limits>
 #include <ctime>
 
 #include "cli/cli.hpp"
@@ -42,6 +44,20 @@ int64_t pageFaults() {
   return usage.ru_minflt + usage.ru_majflt;
 }
 
+// True when float coordinates resolve the surface-vertex lattice (1/12 voxel)
+// to better than 1/64 of its step everywhere in the padded volume.
+bool floatKeepsLattice(const VolumeHeader& header) {
+  const std::array<int64_t, 3> counts{header.dims.nx, header.dims.ny, header.dims.nz};
+  for (int axis = 0; axis < 3; ++axis) {
+    const double spacing = std::fabs(header.spacing[axis]);
+    const double farthest = std::max(std::fabs(header.origin[axis] - spacing),
+                                     std::fabs(header.origin[axis] + spacing * static_cast<double>(counts[axis])));
+    const double floatStep = farthest * std::numeric_limits<float>::epsilon();
+    if (floatStep > spacing / 12.0 / 64.0) return false;
+  }
+  return true;
+}
+
 void run(const ExtractArguments& arguments, const GlobalOptions& global) {
   const auto start = std::chrono::steady_clock::now();
   VolumeReadOptions readOptions;
@@ -52,7 +68,8 @@ void run(const ExtractArguments& arguments, const GlobalOptions& global) {
     readOptions.labelsDataset = arguments.dataset;
   }
   auto reader = openVolumeReader(arguments.volume, readOptions);
-  const Dims dims = reader->header().dims;
+  const VolumeHeader header = reader->header();
+  const Dims dims = header.dims;
   auto progress = makeProgressSink(global);
   double cpu = cpuSeconds();
   int64_t faults = pageFaults();
@@ -95,9 +112,16 @@ void run(const ExtractArguments& arguments, const GlobalOptions& global) {
   }
 
   const auto writeStart = std::chrono::steady_clock::now();
+  // Surface vertices sit on a 1/12-voxel lattice; float keeps them apart by
+  // a wide margin for ordinary volumes, but not far from the origin.
+  bool doublePrecision = arguments.doublePrecision;
+  if (!doublePrecision && !floatKeepsLattice(header)) {
+    spdlog::info("writing double coordinates: float cannot resolve 1/12 voxel this far from the origin");
+    doublePrecision = true;
+  }
   const PlyWriteOptions plyOptions{
       .encoding = arguments.ascii ? PlyEncoding::kAscii : PlyEncoding::kBinaryLittleEndian,
-      .precision = arguments.doublePrecision ? PlyVertexPrecision::kDouble : PlyVertexPrecision::kFloat};
+      .precision = doublePrecision ? PlyVertexPrecision::kDouble : PlyVertexPrecision::kFloat};
   writePlyMesh(arguments.output, extracted.mesh, plyOptions);
   const std::filesystem::path facetPath =
       arguments.facets.empty() ? defaultFacetTablePath(arguments.output) : std::filesystem::path(arguments.facets);

@@ -37,7 +37,10 @@ struct InterpolateArguments {
   std::string reportJson;
   int threads = 0;
   int keepEvery = 0;
-  int compressionLevel = VolumeWriteOptions{}.compressionLevel;
+  // Deflate level 1: the output is written serially while the gaps are
+  // solved, and level 4 costs 1.5 s more CPU on the 800x213x71 benchmark for
+  // a 5% smaller file.
+  int compressionLevel = 1;
   ScoreOptions score;
   InterpolateOptions options;
 };
@@ -137,6 +140,8 @@ void run(InterpolateArguments& arguments, const GlobalOptions& global) {
     report["unconverged_gaps"] = result.unconvergedGaps;
     report["voxel_updates"] = result.voxelUpdates;
     report["updates_per_second"] = result.updatesPerSecond;
+    report["swept_voxels"] = result.sweptVoxels;
+    report["swept_voxels_per_second"] = result.seconds > 0 ? double(result.sweptVoxels) / result.seconds : 0.0;
     nlohmann::json sweeps = nlohmann::json::array();
     for (const SweepStats& sweep : result.sweeps) {
       sweeps.push_back({{"temperature", sweep.temperature},
@@ -151,14 +156,16 @@ void run(InterpolateArguments& arguments, const GlobalOptions& global) {
                            toString(options.method), result.seconds, formatBytes(result.peakMemoryBytes));
   if (options.method == InterpolationMethod::kPotts) {
     std::cout << fmt::format(
-        "potts: {} sweeps at t={}, quench {} sweeps at most ({} gaps unconverged), {} voxel updates, {:.1f} M/s\n",
+        "potts: {} sweeps at t={}, quench {} sweeps at most ({} gaps unconverged), {} voxel updates ({:.1f} M/s; "
+        "{} swept, {:.1f} M/s)\n",
         result.constantSweeps, options.temperature, result.maxQuenchSweeps, result.unconvergedGaps,
-        result.voxelUpdates, result.updatesPerSecond / 1e6);
+        result.voxelUpdates, result.updatesPerSecond / 1e6, result.sweptVoxels,
+        result.seconds > 0 ? double(result.sweptVoxels) / result.seconds / 1e6 : 0.0);
     double solveSeconds = 0;
     for (const GapStats& gap : result.gaps) solveSeconds += gap.seconds;
     spdlog::debug("potts: {:.2f} s solving gaps (summed over gaps), {:.1f} M voxel updates/s per gap thread",
                   solveSeconds, solveSeconds > 0 ? double(result.voxelUpdates) / solveSeconds / 1e6 : 0.0);
-    if (!result.sweeps.empty() && global.verbosity > 1) {
+    if (!result.sweeps.empty() && global.verbosity > 0) {
       for (size_t k = 0; k < result.sweeps.size(); ++k) {
         const SweepStats& sweep = result.sweeps[k];
         std::cout << fmt::format("  sweep {:3d} t={:.3f} acceptance {:.4f} changed {:.5f}\n", k, sweep.temperature,

@@ -15,6 +15,7 @@
 #include <chrono>
 #include <limits>
 #include <memory>
+#include <mutex>
 #include <numeric>
 #include <stdexcept>
 #include <vector>
@@ -30,6 +31,7 @@ namespace {
 // 4 KiB pages cost more than meshing on some virtual machines.
 template <class T>
 void reserveLarge(std::vector<T>& vector, size_t count) {
+  if (vector.capacity() >= count) return;
   vector.reserve(count);
   constexpr uintptr_t kHugePage = uintptr_t{2} << 20;
   const size_t bytes = vector.capacity() * sizeof(T);
@@ -190,14 +192,13 @@ class LayerMesher {
     for (int r = 0; r < 2; ++r) {
       if (scratch.rows[r].size() != rowSlots) scratch.rows[r].assign(rowSlots, VertexSlot{});
     }
-    auto freshStamp = [&scratch] {
-      if (++scratch.nextStamp == 0) {  // wrapped: forget every slot
-        for (auto& row : scratch.rows) std::fill(row.begin(), row.end(), VertexSlot{});
-        scratch.nextStamp = 1;
-        scratch.rowStamp = {0, 0};
-      }
-      return scratch.nextStamp;
-    };
+    // Stamps only grow within a layer; restart them (and forget every slot)
+    // between layers before they could wrap.
+    if (scratch.nextStamp > std::numeric_limits<uint32_t>::max() - static_cast<uint32_t>(ny + 4)) {
+      for (auto& row : scratch.rows) std::fill(row.begin(), row.end(), VertexSlot{});
+      scratch.nextStamp = 0;
+    }
+    auto freshStamp = [&scratch] { return ++scratch.nextStamp; };
     scratch.rowStamp[(-1) & 1] = freshStamp();  // canonical row -1
     scratch.ids.reserve(scratch.expectedVertices + scratch.expectedVertices / 8);
     scratch.ids.clear();
@@ -314,13 +315,6 @@ class LayerMesher {
   int64_t layerEnd_;
 };
 
-// A finished layer: global vertex indices, owned vertices only.
-struct StitchedLayer {
-  std::vector<uint64_t> ids;
-  std::vector<std::array<int32_t, 3>> triangles;
-  std::vector<std::array<int32_t, 2>> labels;
-};
-
 void addStats(ExtractStats& total, const ExtractStats& layer) {
   total.layers += layer.layers;
   total.cubes += layer.cubes;
@@ -332,55 +326,81 @@ void addStats(ExtractStats& total, const ExtractStats& layer) {
   total.triangles += layer.triangles;
 }
 
-// Joins layers in order: a layer's top-plane vertices are owned by the next
-// layer, which generates the same ids on its bottom plane.
-class LayerStitcher {
+// Finished layer jobs keep their buffers' capacity for the next layers, so
+// meshing touches no fresh memory after the first few layers.
+class JobPool {
  public:
-  void add(std::shared_ptr<LayerJob> job) {
-    if (pending_) flush(*pending_, job.get());
-    pending_ = std::move(job);
+  std::shared_ptr<LayerJob> take() {
+    std::lock_guard lock(mutex_);
+    if (free_.empty()) return std::make_shared<LayerJob>();
+    auto job = std::move(free_.back());
+    free_.pop_back();
+    return job;
   }
-  void finish() {
-    if (pending_) flush(*pending_, nullptr);
-    pending_.reset();
-  }
-  // The whole mesh; vertex positions follow from the ids.
-  ExtractResult take(const SurfaceVertexLattice& lattice) {
-    ExtractResult result;
-    SurfaceMesh& mesh = result.mesh;
-    size_t vertexCount = 0, triangleCount = 0;
-    for (const auto& layer : layers_) {
-      vertexCount += layer.ids.size();
-      triangleCount += layer.triangles.size();
-    }
-    if (vertexCount > static_cast<size_t>(std::numeric_limits<int32_t>::max())) {
-      throw ResourceError(fmt::format("midpoint surface has {} vertices, more than 32-bit indices allow", vertexCount));
-    }
-    reserveLarge(mesh.vertexIds, vertexCount);
-    reserveLarge(mesh.triangles, triangleCount);
-    reserveLarge(mesh.triangleLabels, triangleCount);
-    for (auto& layer : layers_) {
-      mesh.vertexIds.insert(mesh.vertexIds.end(), layer.ids.begin(), layer.ids.end());
-      mesh.triangles.insert(mesh.triangles.end(), layer.triangles.begin(), layer.triangles.end());
-      mesh.triangleLabels.insert(mesh.triangleLabels.end(), layer.labels.begin(), layer.labels.end());
-      layer = StitchedLayer{};  // release as we go
-    }
-    layers_.clear();
-    reserveLarge(mesh.vertices, vertexCount);
-    mesh.vertices.resize(vertexCount);
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, vertexCount, 1 << 14), [&](const tbb::blocked_range<size_t>& range) {
-      for (size_t v = range.begin(); v != range.end(); ++v) mesh.vertices[v] = lattice.world(mesh.vertexIds[v]);
-    });
-    result.stats = stats_;
-    return result;
+  void give(std::shared_ptr<LayerJob> job) {
+    job->ids.clear();
+    job->triangles.clear();
+    job->labels.clear();
+    job->stats = ExtractStats{};
+    job->lower.reset();
+    job->upper.reset();
+    std::lock_guard lock(mutex_);
+    free_.push_back(std::move(job));
   }
 
  private:
-  void flush(LayerJob& job, const LayerJob* next) {
-    const int64_t base = vertexCount_;
-    const int64_t nextBase = base + static_cast<int64_t>(job.owned);
-    std::vector<int32_t> shared(job.ids.size() - job.owned);
-    if (!shared.empty() && !next) throw std::logic_error("top-plane vertices without a next layer");
+  std::mutex mutex_;
+  std::vector<std::shared_ptr<LayerJob>> free_;
+};
+
+// Grows `vector` to hold `needed` elements, reserving `estimate` (virtual
+// memory only until touched) so it rarely reallocates.
+template <class T>
+void ensureCapacity(std::vector<T>& vector, size_t needed, size_t estimate) {
+  if (vector.capacity() >= needed) return;
+  std::vector<T> grown;
+  reserveLarge(grown, std::max({needed, estimate, vector.capacity() + vector.capacity() / 2}));
+  grown.insert(grown.end(), vector.begin(), vector.end());
+  vector.swap(grown);
+}
+
+// Joins layers in order, appending straight into the mesh: a layer's
+// top-plane vertices are owned by the next layer, which generates the same
+// ids on its bottom plane. Vertex positions follow from the ids at the end.
+class LayerStitcher {
+ public:
+  LayerStitcher(SurfaceMesh& mesh, JobPool& pool, int64_t layers) : mesh_(mesh), pool_(pool), layers_(layers) {}
+
+  void add(std::shared_ptr<LayerJob> job) {
+    if (pending_) {
+      flush(*pending_, job.get());
+      pool_.give(std::move(pending_));
+    }
+    pending_ = std::move(job);
+  }
+  void finish(const SurfaceVertexLattice& lattice) {
+    if (pending_) {
+      flush(*pending_, nullptr);
+      pool_.give(std::move(pending_));
+    }
+    const size_t vertexCount = mesh_.vertexIds.size();
+    reserveLarge(mesh_.vertices, vertexCount);
+    mesh_.vertices.resize(vertexCount);
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, vertexCount, 1 << 14), [&](const tbb::blocked_range<size_t>& range) {
+      for (size_t v = range.begin(); v != range.end(); ++v) mesh_.vertices[v] = lattice.world(mesh_.vertexIds[v]);
+    });
+  }
+  const ExtractStats& stats() const { return stats_; }
+
+ private:
+  void flush(const LayerJob& job, const LayerJob* next) {
+    const size_t base = mesh_.vertexIds.size();
+    const size_t nextBase = base + job.owned;
+    if (nextBase > static_cast<size_t>(std::numeric_limits<int32_t>::max())) {
+      throw ResourceError(fmt::format("midpoint surface has over {} vertices, more than 32-bit indices allow", nextBase));
+    }
+    shared_.resize(job.ids.size() - job.owned);
+    if (!shared_.empty() && !next) throw std::logic_error("top-plane vertices without a next layer");
     for (size_t s = job.owned; s < job.ids.size(); ++s) {
       const uint64_t id = job.ids[s];
       const auto end = next->ids.begin() + static_cast<std::ptrdiff_t>(next->owned);
@@ -388,25 +408,38 @@ class LayerStitcher {
       if (found == end || *found != id) {
         throw std::logic_error(fmt::format("layer {} vertex {} missing from layer {}", job.layer, id, job.layer + 1));
       }
-      shared[s - job.owned] = static_cast<int32_t>(nextBase + (found - next->ids.begin()));
+      shared_[s - job.owned] = static_cast<int32_t>(nextBase + static_cast<size_t>(found - next->ids.begin()));
     }
-    StitchedLayer layer;
-    layer.ids.assign(job.ids.begin(), job.ids.begin() + static_cast<std::ptrdiff_t>(job.owned));
-    layer.triangles = std::move(job.triangles);
-    layer.labels = std::move(job.labels);
+    // Extrapolate from the largest layer so far for the reservations.
+    ++flushed_;
+    maxTriangles_ = std::max(maxTriangles_, job.triangles.size());
+    maxVertices_ = std::max(maxVertices_, job.owned);
+    const auto remaining = static_cast<size_t>(std::max<int64_t>(0, layers_ - flushed_));
+    const size_t triangles = mesh_.triangles.size() + job.triangles.size();
+    ensureCapacity(mesh_.triangles, triangles, triangles + remaining * maxTriangles_ * 5 / 4);
+    ensureCapacity(mesh_.triangleLabels, triangles, triangles + remaining * maxTriangles_ * 5 / 4);
+    ensureCapacity(mesh_.vertexIds, nextBase, nextBase + remaining * maxVertices_ * 5 / 4);
+    mesh_.vertexIds.insert(mesh_.vertexIds.end(), job.ids.begin(), job.ids.begin() + static_cast<std::ptrdiff_t>(job.owned));
     const auto owned = static_cast<int32_t>(job.owned);
-    for (auto& triangle : layer.triangles) {
-      for (auto& v : triangle) v = v < owned ? static_cast<int32_t>(base + v) : shared[v - owned];
+    for (const auto& triangle : job.triangles) {
+      std::array<int32_t, 3> global{};
+      for (int k = 0; k < 3; ++k) {
+        const int32_t v = triangle[k];
+        global[k] = v < owned ? static_cast<int32_t>(base) + v : shared_[static_cast<size_t>(v - owned)];
+      }
+      mesh_.triangles.push_back(global);
     }
-    vertexCount_ = nextBase;
+    mesh_.triangleLabels.insert(mesh_.triangleLabels.end(), job.labels.begin(), job.labels.end());
     addStats(stats_, job.stats);
-    layers_.push_back(std::move(layer));
-    job.ids = {};
   }
 
+  SurfaceMesh& mesh_;
+  JobPool& pool_;
+  int64_t layers_;
+  int64_t flushed_ = 0;
+  size_t maxTriangles_ = 0, maxVertices_ = 0;
   std::shared_ptr<LayerJob> pending_;
-  std::vector<StitchedLayer> layers_;
-  int64_t vertexCount_ = 0;
+  std::vector<int32_t> shared_;
   ExtractStats stats_;
 };
 
@@ -454,7 +487,9 @@ ExtractResult extractMidpointSurface(VolumeReader& volume, const ExtractOptions&
   const int tokens =
       resolved.inFlightLayers > 0 ? resolved.inFlightLayers : 2 * std::max(1, tbb::info::default_concurrency());
   tbb::enumerable_thread_specific<Scratch> scratch;
-  LayerStitcher stitcher;
+  ExtractResult result;
+  JobPool pool;
+  LayerStitcher stitcher(result.mesh, pool, resolved.layerEnd - resolved.layerBegin);
   std::vector<int32_t> readBuffer;
   int64_t nextLayer = resolved.layerBegin;
   std::shared_ptr<const PaddedSlice> previous;
@@ -470,7 +505,7 @@ ExtractResult extractMidpointSurface(VolumeReader& volume, const ExtractOptions&
               control.stop();
               return nullptr;
             }
-            auto job = std::make_shared<LayerJob>();
+            auto job = pool.take();
             job->layer = nextLayer;
             job->lower = previous ? previous : readPaddedSlice(volume, nextLayer - 1, constVoid, readBuffer);
             job->upper = readPaddedSlice(volume, nextLayer, constVoid, readBuffer);
@@ -491,9 +526,9 @@ ExtractResult extractMidpointSurface(VolumeReader& volume, const ExtractOptions&
                                                               stitcher.add(std::move(job));
                                                               progress.update(++done);
                                                             }));
-  stitcher.finish();
+  stitcher.finish(SurfaceVertexLattice(header));
   progress.end();
-  ExtractResult result = stitcher.take(SurfaceVertexLattice(header));
+  result.stats = stitcher.stats();
   result.stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return result;
 }

@@ -14,10 +14,12 @@
 #include <chrono>
 #include <cmath>
 #include <memory>
+#include <mutex>
 
 #include "grainmesh/errors.hpp"
 #include "grainmesh/interpolate/potts.hpp"
 #include "grainmesh/util/memory.hpp"
+#include "interpolate/scratch.hpp"
 
 namespace grainmesh {
 namespace {
@@ -205,6 +207,32 @@ InterpolateResult interpolate(VolumeReader& sparse, VolumeWriter& out, const Int
     }
   };
 
+  // Buffers of written gaps, reused by the next ones (no page faults).
+  std::mutex spareMutex;
+  std::vector<Gap> spareGaps;
+  auto newGap = [&](int64_t lower, int64_t upper) {
+    Gap gap;
+    {
+      std::lock_guard lock(spareMutex);
+      if (!spareGaps.empty()) {
+        gap = std::move(spareGaps.back());
+        spareGaps.pop_back();
+      }
+    }
+    gap.nx = nx;
+    gap.ny = ny;
+    gap.lowerSlice = lower;
+    gap.upperSlice = upper;
+    gap.spacing = header.spacing;
+    // Every method writes every unknown voxel, so no clearing is needed.
+    gap.labels.resize(static_cast<size_t>(gap.depth() * n));
+    gap.grey.resize(hasGrey ? gap.labels.size() : 0);
+    return gap;
+  };
+
+  struct ScratchGuard {
+    ~ScratchGuard() { clearPottsScratch(); }
+  } scratchGuard;
   progress.begin("interpolate", nz);
   int64_t written = 0;
   std::vector<float> greySlice(hasGrey ? n : 0);
@@ -234,7 +262,7 @@ InterpolateResult interpolate(VolumeReader& sparse, VolumeWriter& out, const Int
               return unit;
             }
             unit->isGap = true;
-            unit->gap = makeGap(nx, ny, step.a, step.b, hasGrey, header.spacing);
+            unit->gap = newGap(step.a, step.b);
             Gap& gap = unit->gap;
             readKnown(step.a);
             std::copy(cachedLabels->begin(), cachedLabels->end(), gap.slice(0));
@@ -293,6 +321,7 @@ InterpolateResult interpolate(VolumeReader& sparse, VolumeWriter& out, const Int
                       total.proposals += potts.sweeps[k].proposals;
                       total.accepted += potts.sweeps[k].accepted;
                       result.voxelUpdates += potts.sweeps[k].visited;
+                      result.sweptVoxels += potts.sweeps[k].voxels;
                     }
                     if (gap.unknownSlices() > 0) {
                       result.constantSweeps = potts.gap.constantSweeps;
@@ -305,6 +334,8 @@ InterpolateResult interpolate(VolumeReader& sparse, VolumeWriter& out, const Int
                     stats.upperSlice = static_cast<int32_t>(gap.upperSlice);
                     result.gaps.push_back(stats);
                   }
+                  std::lock_guard lock(spareMutex);
+                  if (spareGaps.size() < 2) spareGaps.push_back(std::move(unit->gap));
                 }
                 progress.update(written);
               }));

@@ -19,10 +19,13 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <memory>
+#include <mutex>
 
 #include "grainmesh/errors.hpp"
 #include "grainmesh/interpolate/potts.hpp"
 #include "interpolate/random.hpp"
+#include "interpolate/scratch.hpp"
 
 namespace grainmesh {
 namespace {
@@ -452,8 +455,9 @@ void initialiseUnknown(Gap& gap, const InterpolateOptions& options) {
   }
 }
 
-Lattice makeLattice(const Gap& gap, const std::vector<float>& coefficient, bool freezeAgreement) {
-  Lattice lattice;
+// Fills `lattice` from `gap`, reusing its buffers (no page faults for the
+// next gap of the same size).
+void fillLattice(Lattice& lattice, const Gap& gap, const std::vector<float>& coefficient, bool freezeAgreement) {
   lattice.nx = gap.nx;
   lattice.ny = gap.ny;
   lattice.depth = gap.depth();
@@ -462,7 +466,9 @@ Lattice makeLattice(const Gap& gap, const std::vector<float>& coefficient, bool 
   lattice.sliceStride = (gap.ny + 2) * lattice.rowStride;
   const auto size = static_cast<size_t>(lattice.sliceStride * lattice.depth);
   lattice.labels.assign(size, kHaloLabel);
-  if (!coefficient.empty()) lattice.weight.assign(size, 0);
+  lattice.weight.assign(coefficient.empty() ? 0 : size, 0);
+  lattice.active.clear();
+  lattice.initial.clear();
   lattice.mobile.assign(static_cast<size_t>(lattice.sliceStride), 0);
   const int32_t* lower = gap.slice(0);
   const int32_t* upper = gap.slice(gap.depth() - 1);
@@ -484,10 +490,38 @@ Lattice makeLattice(const Gap& gap, const std::vector<float>& coefficient, bool 
       }
     }
   }
-  return lattice;
+}
+
+// Lattices (and coefficient scratch) of finished gaps, for the next ones. A
+// pool rather than thread_local: a thread waiting inside one gap's
+// parallel_for may start another gap.
+struct Scratch {
+  Lattice lattice;
+  std::vector<float> coefficient;
+};
+std::mutex scratchMutex;
+std::vector<std::unique_ptr<Scratch>> scratchPool;
+
+std::unique_ptr<Scratch> acquireScratch() {
+  std::lock_guard lock(scratchMutex);
+  if (scratchPool.empty()) return std::make_unique<Scratch>();
+  std::unique_ptr<Scratch> scratch = std::move(scratchPool.back());
+  scratchPool.pop_back();
+  return scratch;
+}
+
+void releaseScratch(std::unique_ptr<Scratch> scratch) {
+  std::lock_guard lock(scratchMutex);
+  // Keep a few; memory stays bounded by the gaps in flight.
+  if (scratchPool.size() < 8) scratchPool.push_back(std::move(scratch));
 }
 
 }  // namespace
+
+void clearPottsScratch() {
+  std::lock_guard lock(scratchMutex);
+  scratchPool.clear();
+}
 
 OpticalMode resolveOpticalMode(OpticalMode mode, bool hasGrey) {
   if (mode == OpticalMode::kAuto) return hasGrey ? OpticalMode::kPositive : OpticalMode::kNone;
@@ -498,18 +532,21 @@ OpticalMode resolveOpticalMode(OpticalMode mode, bool hasGrey) {
   return mode;
 }
 
-std::vector<float> opticalCoefficient(const Gap& gap, const InterpolateOptions& options) {
+namespace {
+
+void fillOpticalCoefficient(const Gap& gap, const InterpolateOptions& options, std::vector<float>& u) {
   const OpticalMode mode = resolveOpticalMode(options.optical, !gap.grey.empty());
-  if (mode == OpticalMode::kNone) return {};
+  u.clear();
+  if (mode == OpticalMode::kNone) return;
   const float w = static_cast<float>(options.opticalWeight);
   const int64_t n = gap.sliceVoxels();
-  std::vector<float> u(gap.grey.size());
+  u.resize(gap.grey.size());
   if (mode == OpticalMode::kPositive || mode == OpticalMode::kInverted) {
     for (size_t i = 0; i < u.size(); ++i) {
       const float g = mode == OpticalMode::kPositive ? gap.grey[i] : 1.0f - gap.grey[i];
       u[i] = (1.0f - w) + w * g;
     }
-    return u;
+    return;
   }
   // kGradient: central differences within each slice (slices need not share
   // one brightness scale), in grey units per unit of physical length.
@@ -537,6 +574,13 @@ std::vector<float> opticalCoefficient(const Gap& gap, const InterpolateOptions& 
     const float boundary = scale > 0 ? std::min(1.0f, static_cast<float>(magnitude[i] / scale)) : 0.0f;
     u[i] = (1.0f - w) + w * (1.0f - boundary);
   }
+}
+
+}  // namespace
+
+std::vector<float> opticalCoefficient(const Gap& gap, const InterpolateOptions& options) {
+  std::vector<float> u;
+  fillOpticalCoefficient(gap, options, u);
   return u;
 }
 
@@ -560,8 +604,11 @@ PottsGapResult solvePottsGap(Gap& gap, const InterpolateOptions& options) {
     }
   }
 
-  const std::vector<float> coefficient = opticalCoefficient(gap, options);
-  Lattice lattice = makeLattice(gap, coefficient, options.freezeAgreement);
+  std::unique_ptr<Scratch> scratch = acquireScratch();
+  const std::vector<float>& coefficient = scratch->coefficient;
+  fillOpticalCoefficient(gap, options, scratch->coefficient);
+  Lattice& lattice = scratch->lattice;
+  fillLattice(lattice, gap, coefficient, options.freezeAgreement);
   fillNeighbours(lattice, gap.spacing, options.neighbourWeighting);
 
   SweepContext context;
@@ -612,6 +659,7 @@ PottsGapResult solvePottsGap(Gap& gap, const InterpolateOptions& options) {
       for (int64_t x = 0; x < gap.nx; ++x) row[x] = lattice.labels[lattice.index(x, y, z)];
     }
   }
+  releaseScratch(std::move(scratch));
   result.gap.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return result;
 }

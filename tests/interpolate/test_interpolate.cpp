@@ -55,7 +55,9 @@ TEST(Interpolate, EverySliceIsFilledAndKnownSlicesAreCopiedUnchanged) {
         for (int64_t x = 0; x < 16; ++x) {
           const int32_t label = out.label(x, y, z);
           EXPECT_TRUE(label == 5 || label == 9) << toString(method) << " z=" << z;
-          if (sparse.header().isKnown(z)) EXPECT_EQ(label, sparse.label(x, y, z));
+          if (sparse.header().isKnown(z)) {
+            EXPECT_EQ(label, sparse.label(x, y, z));
+          }
         }
       }
     }

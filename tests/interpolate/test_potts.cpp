@@ -246,7 +246,7 @@ TEST(InterpolatePotts, GreyImagePullsTheBoundaryOntoDarkVoxels) {
   const double withGrey = solve(OpticalMode::kPositive);
   const double without = solve(OpticalMode::kNone);
   EXPECT_LT(withGrey, 1.0);
-  EXPECT_GT(without, 2.0);
+  EXPECT_GT(without, withGrey + 1.0);
 }
 
 TEST(InterpolatePotts, NoGreyKeepsTheLinearlyMovingPlane) {

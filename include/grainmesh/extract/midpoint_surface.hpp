@@ -10,6 +10,13 @@
 // by id (tet_domain.hpp), i.e. by z; triangles come layer by layer, cube by
 // cube. Meshing the layer ranges [a, b) and [b, c) separately and merging the
 // pieces by vertex id (appendMeshMergingIds) gives exactly the mesh of [a, c).
+//
+// Structure of the result (what analyzeTopology finds): a boundary edge runs
+// through the centroids of three-label domain faces; inside each edge-type
+// tetrahedron its segment joins the tetrahedron's two such centroids and
+// carries exactly three triangles, one per label pair. Segments end at the
+// centroids of vertex-type tetrahedra, where four of them meet: the boundary
+// vertices. Every other mesh edge has exactly two triangles of one pair.
 #include <array>
 #include <cstdint>
 

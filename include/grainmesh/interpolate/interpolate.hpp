@@ -50,8 +50,11 @@ struct InterpolateOptions {
   InterpolationMethod method = InterpolationMethod::kPotts;
 
   // Potts schedule: `sweeps` sweeps at constant `temperature`, then a quench at
-  // t = 0 until the fraction of unknown voxels changed in one sweep falls below
-  // `quenchThreshold` (or `maxQuenchSweeps` sweeps ran).
+  // t = 0 until the fraction of simulated voxels changed in one sweep falls
+  // below `quenchThreshold` (or `maxQuenchSweeps` sweeps ran). The paper's
+  // random initialisation needs the constant phase (~24 sweeps at 0.9); from
+  // the linear initialisation it lowered accuracy without grey and changed
+  // nothing with grey (docs/benchmarks.md), so by default only the quench runs.
   double temperature = 0.9;
   int sweeps = 0;
   double quenchThreshold = 1e-3;
@@ -72,8 +75,8 @@ struct InterpolateOptions {
   // the gradient magnitude in each gap.
   double gradientScale = 0.0;
 
-  // Shape-based method (and init): distances are clamped at this many voxels,
-  // which bounds the per-label work.
+  // Shape-based method and linear initialisation: in-slice distances are
+  // clamped at (searched up to) this many voxels; 8 measured best of 4/8/16/32.
   int distanceMargin = 8;
 
   uint64_t seed = 1;
@@ -110,7 +113,10 @@ struct InterpolateResult {
   int64_t slices = 0;             // slices written
   int64_t unknownVoxels = 0;      // voxels filled
   int64_t extrapolatedSlices = 0; // slices before the first / after the last known slice
-  int64_t voxelUpdates = 0;       // Potts voxel visits over all sweeps
+  int64_t voxelUpdates = 0;       // Potts voxel evaluations over all sweeps
+  // Voxel updates a plain sweep of every simulated voxel would have made (the
+  // quench skips voxels that have no better label).
+  int64_t sweptVoxels = 0;
   double updatesPerSecond = 0;    // voxelUpdates / wall seconds of the run
   double seconds = 0;             // wall time of the whole call
   int64_t peakMemoryBytes = 0;    // peak resident set of the process after the run

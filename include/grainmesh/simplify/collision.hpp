@@ -1,0 +1,118 @@
+#pragma once
+// The collision tests of smooth-and-simplify (paper section 5.2) against the
+// implicit tetrahedral domain of the label grid the mesh came from.
+//
+// Domain vertices are voxel centres, world point origin + spacing * index, for
+// indices -1..n on each axis (one layer of void padding, as in extraction);
+// every cube of eight neighbouring centres is split into the five tetrahedra
+// of tet_domain.hpp (cubeTetrahedra, alternating with cube parity), so these
+// are exactly the extraction's tetrahedra. A domain element (vertex, edge,
+// face, tetrahedron) is *interior-type* when all its vertices carry one label;
+// the union of all of them is the forbidden set: the midpoint surface never
+// touches it (every single domain vertex is interior-type, so no surface may
+// touch a voxel centre). A surface triangle of facet a|b meeting an interior
+// element of a label other than a or b would first have to cross another
+// facet, so testing against all labels refuses nothing the paper allows.
+//
+// Cells are enumerated by rasterising the query's bounding box over the cube
+// grid (the paper's flood fill was its bottleneck). Every predicate is exact or
+// conservative: a floating-point filter with a rigorous error bound answers
+// "certainly disjoint"; anything it cannot decide goes to the exact
+// predicates of mesh/predicates.hpp. So a test may refuse a valid move but
+// never accepts an invalid one. Queries reaching outside the loaded part of
+// the domain are refused.
+#include <array>
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "grainmesh/io/volume_io.hpp"
+#include "grainmesh/mesh/surface_mesh.hpp"
+#include "grainmesh/volume/volume_header.hpp"
+
+namespace grainmesh {
+
+class DomainLabels {
+ public:
+  DomainLabels() = default;
+  // An all-void domain for a volume of `header`'s size; fill it with setSlice.
+  // Voxel slices [knownZBegin, knownZEnd) are the ones that will be filled
+  // (knownZEnd < 0: all); cubes touching any other slice of the volume are
+  // unknown and every query meeting them is refused (out-of-core pieces).
+  explicit DomainLabels(const VolumeHeader& header, int64_t knownZBegin = 0, int64_t knownZEnd = -1);
+  // Reads every slice. Throws InputError naming the slice for an unknown
+  // (-2) or otherwise invalid label: the domain must be fully segmented.
+  static DomainLabels fromVolume(VolumeReader& volume);
+
+  // Copies voxel slice z (nx*ny labels, x fastest).
+  void setSlice(int64_t z, std::span<const int32_t> labels);
+
+  const VolumeHeader& header() const { return header_; }
+  const Dims& dims() const { return header_.dims; }
+  // Voxel label with padding: each index may be -1..n (void outside).
+  int32_t label(int64_t x, int64_t y, int64_t z) const { return labels_[offset(x, y, z)]; }
+  // World coordinate of domain vertex index i along `axis`.
+  double coordinate(int axis, int64_t i) const {
+    return header_.origin[axis] + header_.spacing[axis] * static_cast<double>(i);
+  }
+  Vec3 vertexPosition(int64_t x, int64_t y, int64_t z) const {
+    return {coordinate(0, x), coordinate(1, y), coordinate(2, z)};
+  }
+  // Cubes whose min corner lies in [cubeBegin, cubeEnd) per axis can be
+  // tested (all eight corners known).
+  const std::array<int64_t, 3>& cubeBegin() const { return cubeBegin_; }
+  const std::array<int64_t, 3>& cubeEnd() const { return cubeEnd_; }
+
+  // Internal layout (padded, x fastest), exposed for the tests' inner loops.
+  size_t offset(int64_t x, int64_t y, int64_t z) const {
+    return static_cast<size_t>(((z + 1) * strideZ_) + (y + 1) * strideY_ + (x + 1));
+  }
+  const int32_t* data() const { return labels_.data(); }
+  int64_t strideY() const { return strideY_; }
+  int64_t strideZ() const { return strideZ_; }
+
+ private:
+  VolumeHeader header_;
+  std::vector<int32_t> labels_;
+  int64_t strideY_ = 0, strideZ_ = 0;
+  std::array<int64_t, 3> cubeBegin_{}, cubeEnd_{};
+};
+
+// Work counters of the collision tests (summed over calls).
+struct CollisionCounters {
+  int64_t cubes = 0;        // cubes visited
+  int64_t tetrahedra = 0;   // tetrahedra not culled by the triangle's plane
+  int64_t exactTests = 0;   // element tests the float filters could not decide
+  int64_t refusedOutside = 0;  // queries reaching outside the loaded domain
+};
+
+// Reusable buffers, one per thread.
+struct CollisionScratch {
+  std::vector<int8_t> sides;
+  std::vector<Vec3> points;
+  CollisionCounters counters;
+};
+
+// True when the closed triangle (a, b, c) meets an interior-type domain
+// element (vertex, edge, face or tetrahedron), or leaves the loaded domain.
+// The triangle must not be degenerate.
+bool triangleMeetsInteriorElement(const DomainLabels& domain, const Vec3& a, const Vec3& b, const Vec3& c,
+                                  CollisionScratch& scratch);
+
+// True when the closed segment [p, q] (a piece of a non-manifold boundary
+// edge) meets a closed domain tetrahedron with fewer than three labels, i.e.
+// does not stay inside edge-type and vertex-type tetrahedra (paper 5.2), or
+// leaves the loaded domain.
+bool segmentLeavesEdgeTetrahedra(const DomainLabels& domain, const Vec3& p, const Vec3& q,
+                                 CollisionScratch& scratch);
+
+// True when the closed tetrahedron (p0, p1, p2, p3), possibly flat, contains a
+// domain vertex: the swept triangle-point test of a vertex moving from p0 to
+// p1 with the triangle (p0, p2, p3) (paper 5.2), or leaves the loaded domain.
+bool tetrahedronContainsDomainVertex(const DomainLabels& domain, const Vec3& p0, const Vec3& p1, const Vec3& p2,
+                                     const Vec3& p3, CollisionScratch& scratch);
+
+// True when p lies inside the box spanned by the loaded domain vertices.
+bool insideDomainBox(const DomainLabels& domain, const Vec3& p);
+
+}  // namespace grainmesh

@@ -1,0 +1,114 @@
+#pragma once
+// Floating-point filters with rigorous error bounds for the simplifier's
+// intersection tests: a certain answer is exact, an uncertain one (0) sends
+// the caller to the exact predicates of mesh/predicates.hpp.
+//
+// PlaneFilter evaluates det[b - a, c - a, p - a] (the sign orient3d(a, b, c,
+// p) gives) for many p with the cross product computed once. Each evaluation
+// has the structure of orient3d's own filter (two-term minors of the first
+// two difference vectors times the third), so Shewchuk's bound
+// (7 + 56 eps) eps * permanent applies; we use 8 eps.
+#include <array>
+#include <cmath>
+#include <limits>
+
+#include "grainmesh/mesh/predicates.hpp"
+#include "grainmesh/mesh/surface_mesh.hpp"
+
+namespace grainmesh {
+
+class PlaneFilter {
+ public:
+  static constexpr double kBound = 8.0 * (std::numeric_limits<double>::epsilon() / 2);
+
+  PlaneFilter() = default;
+  PlaneFilter(const Vec3& a, const Vec3& b, const Vec3& c) : origin_(a) {
+    const double ux = b[0] - a[0], uy = b[1] - a[1], uz = b[2] - a[2];
+    const double vx = c[0] - a[0], vy = c[1] - a[1], vz = c[2] - a[2];
+    const double uyvz = uy * vz, uzvy = uz * vy, uzvx = uz * vx, uxvz = ux * vz, uxvy = ux * vy, uyvx = uy * vx;
+    normal_ = {uyvz - uzvy, uzvx - uxvz, uxvy - uyvx};
+    coefficient_ = {std::fabs(uyvz) + std::fabs(uzvy), std::fabs(uzvx) + std::fabs(uxvz),
+                    std::fabs(uxvy) + std::fabs(uyvx)};
+  }
+  // +1 / -1 when the sign is certain, 0 when it may be zero.
+  int side(const Vec3& p) const {
+    const double wx = p[0] - origin_[0], wy = p[1] - origin_[1], wz = p[2] - origin_[2];
+    const double det = normal_[0] * wx + normal_[1] * wy + normal_[2] * wz;
+    const double bound =
+        kBound * (coefficient_[0] * std::fabs(wx) + coefficient_[1] * std::fabs(wy) + coefficient_[2] * std::fabs(wz));
+    if (det > bound) return 1;
+    if (-det > bound) return -1;
+    return 0;
+  }
+  // +1 / -1 when the whole box centre +- half lies strictly on that side, 0
+  // otherwise. A culling shortcut whose margin is many orders of magnitude
+  // above the rounding error (the rounding of the centre included).
+  int boxSide(const Vec3& centre, const Vec3& half) const {
+    const double wx = centre[0] - origin_[0], wy = centre[1] - origin_[1], wz = centre[2] - origin_[2];
+    const double det = normal_[0] * wx + normal_[1] * wy + normal_[2] * wz;
+    const double radius =
+        std::fabs(normal_[0]) * half[0] + std::fabs(normal_[1]) * half[1] + std::fabs(normal_[2]) * half[2];
+    const double coefficients = coefficient_[0] + coefficient_[1] + coefficient_[2];
+    const double reach = std::fabs(wx) + std::fabs(wy) + std::fabs(wz) + half[0] + half[1] + half[2];
+    const double magnitude = std::fabs(centre[0]) + std::fabs(centre[1]) + std::fabs(centre[2]);
+    const double slack = radius + 1e-9 * coefficients * reach + 1e-12 * coefficients * magnitude;
+    if (det > slack) return 1;
+    if (-det > slack) return -1;
+    return 0;
+  }
+  const Vec3& normal() const { return normal_; }
+
+ private:
+  Vec3 origin_{}, normal_{}, coefficient_{};
+};
+
+// A triangle's plane and, through each edge, a plane roughly perpendicular
+// to it: the triangle lies in the closed half-space on its third vertex's
+// side, so a set strictly on the other side of one is disjoint from it (or
+// meets it only on that edge's line, if it touches the edge's plane there).
+class TriangleFilter {
+ public:
+  TriangleFilter() = default;
+  TriangleFilter(const Vec3& a, const Vec3& b, const Vec3& c) : plane_(a, b, c) {
+    const Vec3* v[3] = {&a, &b, &c};
+    const Vec3& n = plane_.normal();
+    const double length = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+    for (int e = 0; e < 3; ++e) {
+      inside_[e] = 0;
+      if (!(length > 0) || !std::isfinite(length)) continue;
+      const Vec3& p = *v[e];
+      const Vec3& q = *v[(e + 1) % 3];
+      const Vec3& opposite = *v[(e + 2) % 3];
+      const double edge = std::sqrt((q[0] - p[0]) * (q[0] - p[0]) + (q[1] - p[1]) * (q[1] - p[1]) +
+                                    (q[2] - p[2]) * (q[2] - p[2]));
+      const double scale = edge / length;
+      // Any point off the line pq defines a valid plane; p + scaled normal is one.
+      const Vec3 lifted{p[0] + n[0] * scale, p[1] + n[1] * scale, p[2] + n[2] * scale};
+      edges_[e] = PlaneFilter(p, q, lifted);
+      inside_[e] = edges_[e].side(opposite);  // 0 (unusable) if uncertain
+    }
+  }
+  int side(const Vec3& p) const { return plane_.side(p); }
+  int boxSide(const Vec3& centre, const Vec3& half) const { return plane_.boxSide(centre, half); }
+  // p is certainly strictly outside the plane of edge e (from corner e to e+1).
+  bool outside(int e, const Vec3& p) const {
+    if (inside_[e] == 0) return false;
+    const int s = edges_[e].side(p);
+    return s != 0 && s != inside_[e];
+  }
+  // The whole box is certainly strictly outside the plane of some edge.
+  bool boxOutside(const Vec3& centre, const Vec3& half) const {
+    for (int e = 0; e < 3; ++e) {
+      if (inside_[e] != 0 && edges_[e].boxSide(centre, half) == -inside_[e]) return true;
+    }
+    return false;
+  }
+  const PlaneFilter& plane() const { return plane_; }
+
+ private:
+  PlaneFilter plane_;
+  std::array<PlaneFilter, 3> edges_{};
+  std::array<int, 3> inside_{};
+};
+
+}  // namespace grainmesh

@@ -1,0 +1,140 @@
+#pragma once
+// Smooth-and-simplify (paper sections 5.1-5.2): reduce a separating surface
+// by greedy edge collapse, smoothing the neighbourhood after every collapse,
+// while the surface stays a correct separating surface of the label grid it
+// came from. Every modification (collapse or smoothing move) must pass
+//  - topology: the link condition (topology_test.hpp);
+//  - inversion: no triangle's normal flips, none becomes degenerate;
+//  - collision: no triangle meets an interior-type domain element, no
+//    boundary-edge segment leaves the edge/vertex-type tetrahedra, and no
+//    domain vertex lies in the region swept by the move (the tetrahedra
+//    between every old triangle of the changed stars and the new vertex
+//    position, the vanishing triangles included) (collision.hpp);
+//  - no new triangle meets another surface triangle (except along the
+//    vertices and edges they share), so facets never cross.
+// The tests are exact or conservative, so the result separates the voxels as
+// well as the input did (0 violations in, 0 out).
+//
+// The loop: a priority queue of edges, shortest first; pop, test, collapse
+// (quadric placement, placement.hpp), smooth the vertices around the merged
+// one with the bilaplacian ("umbrella", Kobbelt et al.), each smoothing move
+// passing the same tests, and re-queue the edges around everything that
+// changed. An edge refused stays out of the queue until its neighbourhood
+// changes; each accepted collapse re-queues a bounded number of edges, so the
+// loop ends, when no edge left can be removed without error.
+//
+// Parallelism (deterministic for any thread count): the domain is cut into
+// slabs of whole index cells along its longest axis; every other slab is
+// simplified concurrently, then the others, then the same with the cuts
+// shifted by half a slab, then one serial pass over what was left. A slab may
+// only edit vertices it owns and triangles whose vertices it all owns.
+#include <array>
+#include <cstdint>
+#include <string_view>
+#include <vector>
+
+#include "grainmesh/mesh/surface_mesh.hpp"
+#include "grainmesh/simplify/collision.hpp"
+#include "grainmesh/util/progress.hpp"
+
+namespace grainmesh {
+
+struct SimplifyOptions {
+  // Bilaplacian smoothing of the neighbours of every merged vertex (and of
+  // the merged vertex itself).
+  bool smoothing = true;
+  // Smooth the merged vertex's neighbours too (the paper), not just it.
+  bool smoothNeighbours = true;
+  // A smoothing move that fails is retried once at half the step (off: it
+  // costs tests and gains nothing measurable).
+  bool halfStepRetry = false;
+  // Moves shorter than this fraction of the vertex's mean edge length are
+  // not worth their tests and are skipped.
+  double minSmoothingStep = 0.15;
+  // When the paper's placement fails the tests, also try the edge midpoint
+  // and both ends (manifold edges with both ends free, curve edges likewise).
+  bool fallbackPlacements = true;
+  // Eigenvalues of the quadric below this fraction of the largest are
+  // treated as zero (placement.hpp).
+  double quadricThreshold = 1e-3;
+  // Hooks of the out-of-core pipeline: locked vertices never move (an edge
+  // to a free vertex may still collapse onto them); locked triangles never
+  // change or disappear (their vertices are locked too).
+  std::vector<int32_t> lockedVertices;
+  std::vector<int32_t> lockedTriangles;
+  // Optional early stop: no more collapses once the live triangle count is
+  // at most this (0: none; simplification stops when nothing more can go).
+  // Exact in a serial run; a parallel run checks it between phases.
+  int64_t targetTriangles = 0;
+  // Slab parallelism: slabs of this many index cells along the longest axis;
+  // meshes under parallelMinTriangles run serially. 0 disables slabs.
+  int slabCells = 12;
+  int64_t parallelMinTriangles = 200000;
+  // Edge of the self-intersection index cells, in voxels.
+  double indexCellVoxels = 1.0;
+  // Time every test (a few percent of overhead).
+  bool timeTests = true;
+};
+
+// What was tested, in the order tests are run; kCount entries.
+enum class SimplifyTest : int {
+  kRule,            // the placement rule forbids the collapse
+  kTopology,        // link condition
+  kDomainBox,       // new position outside the loaded domain
+  kInversion,       // normal flip or degenerate triangle
+  kEdgeSegment,     // boundary-edge segment leaves edge/vertex-type tetrahedra
+  kSweptVertex,     // a domain vertex in the swept region
+  kInterior,        // triangle meets an interior-type domain element
+  kSelfIntersection,
+  kCount
+};
+std::string_view simplifyTestName(SimplifyTest test);
+
+struct TriangleQuality {
+  double minAngleDegrees = 0;   // smallest angle of any triangle
+  double meanMinAngleDegrees = 0;
+  int64_t below10Degrees = 0;   // triangles whose smallest angle is below 10 degrees
+  double maxAspectRatio = 0;    // longest edge / (2 sqrt(3) inradius), 1 for equilateral
+};
+
+struct SimplifyStats {
+  int64_t inputTriangles = 0, outputTriangles = 0;
+  int64_t inputVertices = 0, outputVertices = 0;
+  // Triangles not on facets against the void outside (label0 != -1): the
+  // counts the paper's figures give.
+  int64_t inputInnerTriangles = 0, outputInnerTriangles = 0;
+  int64_t collapsesTried = 0;  // edges popped and tested
+  int64_t collapsesAccepted = 0;
+  int64_t placementsTried = 0;  // candidate positions tested
+  int64_t movesTried = 0, movesAccepted = 0;  // smoothing
+  int64_t deferred = 0;  // edges handed to a later phase (slab borders)
+  std::array<int64_t, static_cast<int>(SimplifyTest::kCount)> collapseRefusals{};
+  std::array<int64_t, static_cast<int>(SimplifyTest::kCount)> moveRefusals{};
+  std::array<int64_t, static_cast<int>(SimplifyTest::kCount)> testCalls{};
+  std::array<double, static_cast<int>(SimplifyTest::kCount)> testSeconds{};
+  CollisionCounters collision;
+  int phases = 0;
+  int64_t serialCollapses = 0;  // accepted in the final serial pass
+  TriangleQuality quality;
+  double seconds = 0;
+  double collapsesPerSecond() const { return seconds > 0 ? static_cast<double>(collapsesAccepted) / seconds : 0; }
+};
+
+struct SimplifyResult {
+  SimplifyStats stats;
+  // Input vertex index -> output index, -1 for vertices merged away.
+  std::vector<int32_t> vertexMap;
+};
+
+// Simplifies `mesh` in place (output compacted; vertexIds kept for surviving
+// vertices). `domain` is the label grid the mesh separates (it must separate
+// it correctly to begin with: the tests keep what holds, they do not repair).
+// Throws InputError for an inconsistent mesh or a vertex outside the domain,
+// ConfigError for bad options.
+SimplifyResult simplifySurface(SurfaceMesh& mesh, const DomainLabels& domain, const SimplifyOptions& options = {},
+                               ProgressSink& progress = nullProgress());
+
+// Triangle quality of a mesh (degenerate triangles count with angle 0).
+TriangleQuality measureTriangleQuality(const SurfaceMesh& mesh);
+
+}  // namespace grainmesh

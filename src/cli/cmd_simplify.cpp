@@ -1,0 +1,141 @@
+// grainmesh simplify VOLUME MESH.ply -o OUT.ply: smooth-and-simplify a
+// separating surface against the label volume it came from (paper 5.1-5.2).
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
+#include <chrono>
+
+#include "cli/cli.hpp"
+#include "grainmesh/io/ply_mesh.hpp"
+#include "grainmesh/io/volume_io.hpp"
+#include "grainmesh/simplify/simplify.hpp"
+#include "grainmesh/util/memory.hpp"
+
+namespace grainmesh::cli {
+namespace {
+
+struct SimplifyArguments {
+  std::string volume;
+  std::string mesh;
+  std::string output;
+  std::string dataset = "/labels";
+  bool noSmoothing = false;
+  bool noFallbacks = false;
+  bool serial = false;
+  bool ascii = false;
+  bool floatPrecision = false;
+  int64_t target = 0;
+  double indexCell = 1.0;
+  int slabCells = 12;
+  bool keptOnly = false;
+  bool halfStep = false;
+  double minStep = 0.15;
+};
+
+double secondsSince(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+void logStats(const SimplifyStats& stats) {
+  spdlog::info("triangles {} -> {} ({:.1f}x), excluding facets against the outside void {} -> {} ({:.1f}x); "
+               "vertices {} -> {}",
+               stats.inputTriangles, stats.outputTriangles,
+               stats.outputTriangles > 0 ? static_cast<double>(stats.inputTriangles) / stats.outputTriangles : 0.0,
+               stats.inputInnerTriangles, stats.outputInnerTriangles,
+               stats.outputInnerTriangles > 0
+                   ? static_cast<double>(stats.inputInnerTriangles) / stats.outputInnerTriangles
+                   : 0.0,
+               stats.inputVertices, stats.outputVertices);
+  spdlog::info("collapses: {} tried, {} accepted ({:.0f}/s; {} in the final serial pass), {} placements tested; "
+               "smoothing moves {} tried, {} accepted; {} edges deferred across {} phases; {:.2f} s",
+               stats.collapsesTried, stats.collapsesAccepted, stats.collapsesPerSecond(), stats.serialCollapses,
+               stats.placementsTried, stats.movesTried, stats.movesAccepted, stats.deferred, stats.phases,
+               stats.seconds);
+  for (int i = 0; i < static_cast<int>(SimplifyTest::kCount); ++i) {
+    const auto k = static_cast<size_t>(i);
+    spdlog::info("  {:<22} collapses refused {:>10}  moves refused {:>10}  calls {:>11}  {:8.2f} s",
+                 simplifyTestName(static_cast<SimplifyTest>(i)), stats.collapseRefusals[k], stats.moveRefusals[k],
+                 stats.testCalls[k], stats.testSeconds[k]);
+  }
+  spdlog::info("collision work: {} cubes, {} tetrahedra, {} exact element tests, {} refused at the domain border",
+               stats.collision.cubes, stats.collision.tetrahedra, stats.collision.exactTests,
+               stats.collision.refusedOutside);
+  const TriangleQuality& q = stats.quality;
+  spdlog::info("triangle quality: smallest angle {:.2f} deg (mean of per-triangle smallest {:.1f} deg), {} below "
+               "10 deg, max aspect ratio {:.1f}",
+               q.minAngleDegrees, q.meanMinAngleDegrees, q.below10Degrees, q.maxAspectRatio);
+}
+
+void run(const SimplifyArguments& arguments, const GlobalOptions& global) {
+  const auto start = std::chrono::steady_clock::now();
+  VolumeReadOptions readOptions;
+  readOptions.readOptical = false;
+  if (formatFromPath(arguments.volume) == VolumeFormat::kDream3d) {
+    if (arguments.dataset != "/labels") readOptions.dream3dFeatureIds = arguments.dataset;
+  } else {
+    readOptions.labelsDataset = arguments.dataset;
+  }
+  DomainLabels domain;
+  {
+    auto reader = openVolumeReader(arguments.volume, readOptions);
+    domain = DomainLabels::fromVolume(*reader);
+  }
+  SurfaceMesh mesh = readPlyMesh(arguments.mesh);
+  spdlog::info("read {} ({} x {} x {}) and {} ({} triangles) in {:.2f} s", arguments.volume, domain.dims().nx,
+               domain.dims().ny, domain.dims().nz, arguments.mesh, mesh.triangleCount(), secondsSince(start));
+  SimplifyOptions options;
+  options.smoothing = !arguments.noSmoothing;
+  options.fallbackPlacements = !arguments.noFallbacks;
+  options.targetTriangles = arguments.target;
+  options.indexCellVoxels = arguments.indexCell;
+  options.smoothNeighbours = !arguments.keptOnly;
+  options.halfStepRetry = arguments.halfStep;
+  options.minSmoothingStep = arguments.minStep;
+  options.slabCells = arguments.serial ? 0 : arguments.slabCells;
+  auto progress = makeProgressSink(global);
+  const SimplifyResult result = simplifySurface(mesh, domain, options, *progress);
+  logStats(result.stats);
+  // Double precision by default: rounding simplified vertices to float could
+  // move them across the domain they were tested against.
+  const PlyWriteOptions plyOptions{
+      .encoding = arguments.ascii ? PlyEncoding::kAscii : PlyEncoding::kBinaryLittleEndian,
+      .precision = arguments.floatPrecision ? PlyVertexPrecision::kFloat : PlyVertexPrecision::kDouble};
+  writePlyMesh(arguments.output, mesh, plyOptions);
+  spdlog::info("wrote {}; total {:.2f} s, peak memory {}", arguments.output, secondsSince(start),
+               formatBytes(peakResidentBytes()));
+}
+
+void setup(CLI::App& app, GlobalOptions& global) {
+  auto* command = app.add_subcommand(
+      "simplify", "Smooth and simplify a separating surface without moving any voxel to the wrong side");
+  auto arguments = std::make_shared<SimplifyArguments>();
+  command->add_option("volume", arguments->volume, "Label volume the mesh was extracted from (.h5, .dream3d, .vdb)")
+      ->required();
+  command->add_option("mesh", arguments->mesh, "Input mesh (.ply), e.g. from `grainmesh extract`")->required();
+  command->add_option("-o,--output", arguments->output, "Output mesh (.ply)")->required();
+  command->add_option("--dataset", arguments->dataset, "HDF5 labels dataset (or DREAM.3D FeatureIds path)");
+  command->add_option("--target", arguments->target,
+                      "Stop once at most this many triangles remain (default 0: remove all that can go)");
+  command->add_option("--index-cell", arguments->indexCell, "Self-intersection index cell size in voxels (tuning)")
+      ->check(CLI::PositiveNumber);
+  command->add_option("--slab-cells", arguments->slabCells, "Slab width in index cells for parallel phases (tuning)")
+      ->check(CLI::PositiveNumber);
+  command->add_flag("--smooth-merged-only", arguments->keptOnly, "Smooth only the merged vertex, not its neighbours");
+  command->add_flag("--half-step", arguments->halfStep, "Retry a refused smoothing move at half the step");
+  command->add_option("--min-step", arguments->minStep,
+                      "Skip smoothing moves shorter than this fraction of the mean edge length")
+      ->check(CLI::NonNegativeNumber);
+  command->add_flag("--no-smoothing", arguments->noSmoothing, "Collapse only, no bilaplacian smoothing");
+  command->add_flag("--no-fallbacks", arguments->noFallbacks,
+                    "Only the paper's placement (no midpoint/endpoint retries)");
+  command->add_flag("--serial", arguments->serial, "One priority queue over the whole mesh (no slabs)");
+  command->add_flag("--ascii", arguments->ascii, "Write ascii PLY instead of binary_little_endian");
+  command->add_flag("--float", arguments->floatPrecision,
+                    "Write float coordinates (smaller, but rounding may break the separation)");
+  command->callback([arguments, &global] { run(*arguments, global); });
+}
+
+GRAINMESH_REGISTER_COMMAND(55, setup);
+
+}  // namespace
+}  // namespace grainmesh::cli

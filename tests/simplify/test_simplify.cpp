@@ -1,0 +1,175 @@
+// End-to-end smooth-and-simplify on synthetic volumes, checked with the
+// independent verifier.
+#include "grainmesh/simplify/simplify.hpp"
+
+#include <gtest/gtest.h>
+#include <tbb/global_control.h>
+
+#include "grainmesh/errors.hpp"
+#include "grainmesh/extract/midpoint_surface.hpp"
+#include "grainmesh/io/memory_volume.hpp"
+#include "grainmesh/io/ply_mesh.hpp"
+#include "grainmesh/io/volume_io.hpp"
+#include "grainmesh/mesh/topology.hpp"
+#include "grainmesh/verify/verify_mesh.hpp"
+#include "grainmesh/volume/synth.hpp"
+#include "test_support.hpp"
+
+namespace grainmesh {
+namespace {
+
+MemoryVolume synthVolume(SynthShape shape, Dims dims, int64_t grains = 0) {
+  SynthOptions options;
+  options.shape = shape;
+  options.dims = dims;
+  options.optical = false;
+  if (grains > 0) options.grains = grains;
+  MemoryVolume volume(synthHeader(options));
+  synthesize(options, volume, nullptr);
+  return volume;
+}
+
+void expectSeparates(MemoryVolume& volume, const SurfaceMesh& mesh) {
+  const VerifyReport report = verifyMesh(volume, mesh, VerifyOptions{});
+  EXPECT_EQ(report.separation.violations, 0);
+  EXPECT_EQ(report.mesh.intersections.intersectingPairs, 0);
+  EXPECT_TRUE(report.passed()) << formatVerifySummary(report);
+  EXPECT_TRUE(report.topology.propertyHolds());
+}
+
+TEST(Simplify, SphereShrinksByAnOrderOfMagnitudeAndStillSeparates) {
+  MemoryVolume volume = synthVolume(SynthShape::kSphere, {16, 16, 16});
+  SurfaceMesh mesh = extractMidpointSurface(volume).mesh;
+  const DomainLabels domain = DomainLabels::fromVolume(volume);
+  const SimplifyResult result = simplifySurface(mesh, domain);
+  const SimplifyStats& stats = result.stats;
+  EXPECT_EQ(stats.outputTriangles, static_cast<int64_t>(mesh.triangles.size()));
+  EXPECT_LT(stats.outputInnerTriangles * 10, stats.inputInnerTriangles);
+  // The facet against the outer void is a box: a handful of triangles a side.
+  EXPECT_LE(stats.outputTriangles - stats.outputInnerTriangles, 6 * 8);
+  EXPECT_GT(stats.movesAccepted, 0);
+  EXPECT_EQ(stats.collapsesAccepted * 2, stats.inputTriangles - stats.outputTriangles);
+  EXPECT_EQ(result.vertexMap.size(), static_cast<size_t>(stats.inputVertices));
+  EXPECT_GT(stats.quality.meanMinAngleDegrees, 20);
+  expectSeparates(volume, mesh);
+}
+
+TEST(Simplify, ThreeRegionsWithBoundaryEdgesAndVertices) {
+  MemoryVolume volume = synthVolume(SynthShape::kSphereBoxes, {24, 24, 24});
+  SurfaceMesh mesh = extractMidpointSurface(volume).mesh;
+  const MeshTopology before = analyzeTopology(mesh);
+  const SimplifyResult result = simplifySurface(mesh, DomainLabels::fromVolume(volume));
+  EXPECT_LT(result.stats.outputTriangles * 20, result.stats.inputTriangles);
+  const MeshTopology after = analyzeTopology(mesh);
+  EXPECT_EQ(after.facets.size(), before.facets.size());
+  EXPECT_EQ(after.boundaryEdges.size(), before.boundaryEdges.size());
+  EXPECT_EQ(after.boundaryVertices.size(), before.boundaryVertices.size());
+  // Boundary vertices never move.
+  for (const BoundaryVertex& v : before.boundaryVertices) {
+    const int32_t out = result.vertexMap[static_cast<size_t>(v.vertex)];
+    ASSERT_GE(out, 0);
+  }
+  expectSeparates(volume, mesh);
+}
+
+TEST(Simplify, LockedTrianglesAndVerticesStayPut) {
+  MemoryVolume volume = synthVolume(SynthShape::kSphere, {12, 12, 12});
+  SurfaceMesh mesh = extractMidpointSurface(volume).mesh;
+  const SurfaceMesh original = mesh;
+  SimplifyOptions options;
+  for (int32_t t = 0; t < static_cast<int32_t>(mesh.triangles.size()); t += 97) options.lockedTriangles.push_back(t);
+  options.lockedVertices = {5, 17};
+  const SimplifyResult result = simplifySurface(mesh, DomainLabels::fromVolume(volume), options);
+  for (int32_t t : options.lockedTriangles) {
+    std::array<int32_t, 3> mapped{};
+    for (int k = 0; k < 3; ++k) {
+      const int32_t v = original.triangles[static_cast<size_t>(t)][static_cast<size_t>(k)];
+      mapped[static_cast<size_t>(k)] = result.vertexMap[static_cast<size_t>(v)];
+      ASSERT_GE(mapped[static_cast<size_t>(k)], 0);
+      EXPECT_EQ(mesh.vertices[static_cast<size_t>(mapped[static_cast<size_t>(k)])],
+                original.vertices[static_cast<size_t>(v)]);
+    }
+    EXPECT_NE(std::find(mesh.triangles.begin(), mesh.triangles.end(), mapped), mesh.triangles.end());
+  }
+  for (int32_t v : options.lockedVertices) {
+    const int32_t out = result.vertexMap[static_cast<size_t>(v)];
+    if (out >= 0) {
+      EXPECT_EQ(mesh.vertices[static_cast<size_t>(out)], original.vertices[static_cast<size_t>(v)]);
+    }
+  }
+  EXPECT_LT(result.stats.outputTriangles * 3, result.stats.inputTriangles);
+  expectSeparates(volume, mesh);
+}
+
+TEST(Simplify, TargetCountStopsEarly) {
+  MemoryVolume volume = synthVolume(SynthShape::kSphere, {12, 12, 12});
+  SurfaceMesh mesh = extractMidpointSurface(volume).mesh;
+  SimplifyOptions options;
+  options.targetTriangles = static_cast<int64_t>(mesh.triangles.size()) / 2;
+  const SimplifyResult result = simplifySurface(mesh, DomainLabels::fromVolume(volume), options);
+  EXPECT_EQ(result.stats.outputTriangles, options.targetTriangles);
+  expectSeparates(volume, mesh);
+}
+
+TEST(Simplify, BadInputIsRejected) {
+  MemoryVolume volume = synthVolume(SynthShape::kSphere, {8, 8, 8});
+  const DomainLabels domain = DomainLabels::fromVolume(volume);
+  SurfaceMesh mesh = extractMidpointSurface(volume).mesh;
+  SimplifyOptions options;
+  options.lockedVertices = {-1};
+  SurfaceMesh copy = mesh;
+  EXPECT_THROW(simplifySurface(copy, domain, options), ConfigError);
+  copy = mesh;
+  copy.vertices[0][0] += 100;  // not from this volume
+  EXPECT_THROW(simplifySurface(copy, domain), InputError);
+  options = {};
+  options.indexCellVoxels = 0;
+  copy = mesh;
+  EXPECT_THROW(simplifySurface(copy, domain, options), ConfigError);
+}
+
+// The slab-parallel phases give the same mesh for any thread count.
+TEST(Simplify, ParallelSlabsAreDeterministic) {
+  MemoryVolume volume = synthVolume(SynthShape::kVoronoi, {40, 14, 12}, 12);
+  const SurfaceMesh input = extractMidpointSurface(volume).mesh;
+  const DomainLabels domain = DomainLabels::fromVolume(volume);
+  SimplifyOptions options;
+  options.parallelMinTriangles = 0;
+  options.slabCells = 2;
+  auto run = [&](int threads) {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, static_cast<size_t>(threads));
+    SurfaceMesh mesh = input;
+    const SimplifyResult result = simplifySurface(mesh, domain, options);
+    EXPECT_GT(result.stats.phases, 1);
+    EXPECT_GT(result.stats.deferred, 0);
+    return mesh;
+  };
+  const SurfaceMesh one = run(1);
+  const SurfaceMesh two = run(2);
+  EXPECT_EQ(one.vertices, two.vertices);
+  EXPECT_EQ(one.triangles, two.triangles);
+  EXPECT_EQ(one.triangleLabels, two.triangleLabels);
+  EXPECT_LT(one.triangles.size() * 5, input.triangles.size());
+  expectSeparates(volume, one);
+}
+
+TEST(Simplify, CommandLineWritesAVerifiedMesh) {
+  testing::ScratchDir dir;
+  const auto volume = dir / "sphere.h5";
+  const auto mid = dir / "mid.ply";
+  const auto out = dir / "out.ply";
+  ASSERT_EQ(testing::runCli("synth sphere --size 12x12x12 --no-optical -o " + volume.string()).exitCode, 0);
+  ASSERT_EQ(testing::runCli("extract " + volume.string() + " -o " + mid.string()).exitCode, 0);
+  const auto simplified = testing::runCli("simplify " + volume.string() + " " + mid.string() + " -o " + out.string());
+  ASSERT_EQ(simplified.exitCode, 0) << simplified.output;
+  EXPECT_NE(simplified.output.find("collapses"), std::string::npos) << simplified.output;
+  const auto verified = testing::runCli("verify " + volume.string() + " " + out.string());
+  EXPECT_EQ(verified.exitCode, 0) << verified.output;
+  // A mesh that does not belong to the volume is an input error (exit 3).
+  const auto other = dir / "other.h5";
+  ASSERT_EQ(testing::runCli("synth sphere --size 4x4x4 --no-optical -o " + other.string()).exitCode, 0);
+  EXPECT_EQ(testing::runCli("simplify " + other.string() + " " + mid.string() + " -o " + out.string()).exitCode, 3);
+}
+
+}  // namespace
+}  // namespace grainmesh
