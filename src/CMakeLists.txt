@@ -16,7 +16,8 @@ target_compile_definitions(grainmesh_core PRIVATE ${HDF5_DEFINITIONS})
 target_link_libraries(grainmesh_core
   PUBLIC TBB::tbb spdlog::spdlog fmt::fmt Threads::Threads
   PRIVATE OpenVDB::openvdb ${HDF5_C_LIBRARIES} TIFF::TIFF PNG::PNG
-          tomlplusplus::tomlplusplus nlohmann_json::nlohmann_json)
+          tomlplusplus::tomlplusplus nlohmann_json::nlohmann_json
+          draco::draco PkgConfig::LMDB)
 
 file(GLOB cli_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*.cpp)
 add_executable(grainmesh ${cli_sources})

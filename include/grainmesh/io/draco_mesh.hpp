@@ -1,0 +1,48 @@
+#pragma once
+// Boundary meshes as Google Draco files (.drc, docs/formats.md, "Boundary
+// meshes (Draco)"): a compressed triangle mesh whose every corner carries the
+// triangle's label pair in a GENERIC int32 x 2 attribute named "labels", so
+// the pair travels with the face through Draco's reordering of faces and
+// vertices. Winding is kept: the right-hand normal still points from label0
+// into label1.
+//
+// A vertex where facets of different label pairs meet gets one Draco point
+// per pair (and Draco splits non-manifold vertices further); the reader merges
+// points with identical decoded positions again, so the result has shared
+// vertices like the PLY output. Vertex and triangle order are not kept.
+#include <filesystem>
+
+#include "grainmesh/mesh/surface_mesh.hpp"
+
+namespace grainmesh {
+
+struct DracoWriteOptions {
+  // Position quantisation (1..30 bits) on a grid over the bounding box's
+  // largest side L: each coordinate moves by at most L / (2^(bits+1) - 2)
+  // (plus float32 rounding). 20 bits: 3.1e-5 for L = 64 voxels. 0 = none:
+  // float32 coordinates, exact for float data but much larger files.
+  int positionQuantizationBits = 20;
+  // 0..10 as draco_encoder's -cl: 0 is fastest (sequential connectivity, no
+  // prediction), 10 smallest; 7 is draco_encoder's default.
+  int compressionLevel = 7;
+  // Decode the encoded bytes before writing and check that no two distinct
+  // vertices were quantised onto one point (a ConfigError: raise the bits).
+  bool verifyVertices = true;
+};
+
+// Writes atomically. Vertices with identical positions are stored once and
+// unreferenced vertices are dropped. Throws Error for an inconsistent mesh
+// (index out of range, label0 >= label1, non-finite coordinate), ConfigError
+// for bad options or a quantisation that merges vertices, ResourceError when
+// the file cannot be written.
+void writeDracoMesh(const std::filesystem::path& path, const SurfaceMesh& mesh,
+                    const DracoWriteOptions& options = {});
+
+// Reads a Draco mesh with a "labels" attribute (as written above). Throws
+// InputError naming the file for anything undecodable, a missing or malformed
+// labels attribute, corners of one face with different labels, label0 >=
+// label1, or a vertex count that differs from the one the writer recorded.
+// The result has no vertexIds.
+SurfaceMesh readDracoMesh(const std::filesystem::path& path);
+
+}  // namespace grainmesh

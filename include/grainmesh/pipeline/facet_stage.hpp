@@ -1,0 +1,60 @@
+#pragma once
+// The per-facet stage and the glue pass of the out-of-core pipeline (paper
+// section 5). Walking up the volume a few cube layers at a time, the midpoint
+// surface is extracted, each triangle is routed to its facet (label pair),
+// and a facet whose last layer has gone by is complete: it is simplified on
+// its own with its hooks (triangles with a vertex on a triple line or quad
+// point) locked, against a window of the label slices it spans, and stored.
+// Only the open facets and one window of slices are ever in memory.
+// The glue pass joins the stored facets through their shared vertex ids (the
+// hooks of the facets meeting at a triple line share its vertices exactly).
+#include <cstdint>
+#include <functional>
+
+#include "grainmesh/extract/facet_index.hpp"
+#include "grainmesh/io/volume_io.hpp"
+#include "grainmesh/mesh/surface_mesh.hpp"
+#include "grainmesh/pipeline/facet_store.hpp"
+#include "grainmesh/simplify/simplify.hpp"
+#include "grainmesh/util/progress.hpp"
+
+namespace grainmesh {
+
+struct FacetStageOptions {
+  int64_t chunkLayers = 8;     // cube layers extracted at a time
+  bool simplify = true;        // off: facets are stored as extracted
+  SimplifyOptions simplifyOptions;  // per facet; hooks are added as locked triangles
+  // Called between batches (unit boundaries); may throw InterruptedError.
+  std::function<void()> checkpoint;
+};
+
+struct FacetStageStats {
+  int64_t facets = 0;           // facets in the index
+  int64_t facetsFromStore = 0;  // already stored (resumed run): skipped
+  int64_t batches = 0;
+  int64_t midpointTriangles = 0;  // of the facets processed in this run
+  int64_t hookTriangles = 0;
+  int64_t outputTriangles = 0;
+  int64_t collapses = 0;
+  int64_t maxOpenTriangles = 0;   // largest number of buffered triangles
+  int64_t maxWindowSlices = 0;    // tallest window of label slices
+  double extractSeconds = 0, simplifySeconds = 0, storeSeconds = 0, seconds = 0;
+};
+
+// True for a midpoint-surface vertex id on a triple line or at a quad point
+// (the centroid of a three-label face or of a four-label tetrahedron).
+bool isTripleLineVertex(const VolumeHeader& header, uint64_t vertexId);
+
+FacetStageStats runFacetStage(VolumeReader& volume, const FacetIndex& index, FacetStore& store,
+                              const FacetStageOptions& options, ProgressSink& progress = nullProgress());
+
+struct GlueStats {
+  int64_t facets = 0, triangles = 0, vertices = 0, sharedVertices = 0;
+  double seconds = 0;
+};
+
+// Joins every stored facet (ascending id) into one mesh, merging vertices by
+// id. Throws InputError when facets disagree on a shared vertex's position.
+SurfaceMesh glueFacets(const FacetStore& store, GlueStats* stats = nullptr);
+
+}  // namespace grainmesh

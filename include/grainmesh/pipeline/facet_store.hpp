@@ -1,0 +1,65 @@
+#pragma once
+// The on-disk store of the out-of-core pipeline (paper section 5): every
+// facet, once extracted and simplified on its own, is kept here with its
+// hooks (the triangles at triple lines, locked while the facet was simplified)
+// until the glue pass joins all facets through their shared, deterministically
+// numbered triple-line vertices. An LMDB environment (crash-safe: a batch of
+// facets is one transaction, so after a crash or kill -9 the store holds
+// whole batches only), keyed by facet id.
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+#include <memory>
+#include <optional>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "grainmesh/mesh/surface_mesh.hpp"
+
+namespace grainmesh {
+
+struct FacetRecord {
+  SurfaceMesh mesh;                 // with vertexIds (ids of the midpoint surface)
+  std::vector<uint8_t> hookFlags;   // per triangle: 1 = hook (locked, at a triple line)
+  int64_t inputTriangles = 0;       // midpoint triangles of the facet
+};
+
+struct FacetStoreOptions {
+  // Address space reserved for the store (a sparse file grows as needed).
+  uint64_t mapSizeBytes = uint64_t{1} << 40;
+};
+
+class FacetStore {
+ public:
+  // Opens (creating if needed) the store in `folder`. Throws ResourceError.
+  explicit FacetStore(const std::filesystem::path& folder, const FacetStoreOptions& options = {});
+  ~FacetStore();
+  FacetStore(const FacetStore&) = delete;
+  FacetStore& operator=(const FacetStore&) = delete;
+
+  // Writes all records in one transaction (all or nothing).
+  void putBatch(std::span<const std::pair<int64_t, const FacetRecord*>> records);
+  std::optional<FacetRecord> get(int64_t facetId) const;
+  bool contains(int64_t facetId) const;
+  // Ids of every stored facet, ascending.
+  std::vector<int64_t> ids() const;
+  int64_t size() const;
+  // Visits every record in ascending id order.
+  void forEach(const std::function<void(int64_t facetId, const FacetRecord& record)>& visit) const;
+
+  // Small named values (e.g. the configuration fingerprint).
+  void putMeta(const std::string& key, const std::string& value);
+  std::optional<std::string> getMeta(const std::string& key) const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+// Serialised form (docs/formats.md): little-endian counts and arrays.
+std::vector<uint8_t> encodeFacetRecord(const FacetRecord& record);
+// Throws InputError for a truncated or corrupt record.
+FacetRecord decodeFacetRecord(std::span<const uint8_t> bytes);
+
+}  // namespace grainmesh

@@ -1,0 +1,61 @@
+#pragma once
+// `grainmesh run CONFIG`: the whole pipeline from a run configuration
+// (docs/architecture.md): input -> interpolation (when slices are missing)
+// -> facet index -> per-facet extraction and simplification with hooks locked
+// (facet_stage.hpp) -> glue -> whole-surface simplification -> outputs
+// (PLY, Draco, DREAM.3D + XDMF, report.json) and, when asked, verification.
+// Every unit of work is committed atomically into the work folder and
+// recorded, so a run stopped by a crash, kill -9, a signal or --max-time
+// continues with `resume` and gives byte-identical mesh outputs.
+#include <atomic>
+#include <cstdint>
+#include <filesystem>
+#include <string>
+
+#include "grainmesh/pipeline/config.hpp"
+#include "grainmesh/util/progress.hpp"
+
+namespace grainmesh {
+
+struct RunOptions {
+  // Continue the work recorded in the work folder (safe on a first run). Off:
+  // the work folder is cleared first.
+  bool resume = false;
+  // Stop at the next unit boundary after this many seconds (0: no limit).
+  double maxSeconds = 0;
+  // Set (e.g. by a signal handler) to stop at the next unit boundary.
+  const std::atomic<bool>* stopRequested = nullptr;
+  // Tests of crash safety: after this many facet batches, create
+  // `pauseMarker` and wait forever (for a kill -9). Negative: never.
+  int64_t pauseAfterBatches = -1;
+  std::filesystem::path pauseMarker;
+};
+
+struct RunResult {
+  std::filesystem::path outputFolder;
+  int64_t midpointTriangles = 0;  // after per-facet extraction (whole midpoint surface)
+  int64_t outputTriangles = 0;
+  bool verified = false;
+  bool verifyPassed = false;
+  double seconds = 0;
+};
+
+// Memory the run is expected to need at most, from the facet index (bytes);
+// used to fail early when resources.memory_limit cannot work.
+struct MemoryPlan {
+  int64_t windowBytes = 0;      // label slices of the tallest facet window
+  int64_t openFacetBytes = 0;   // buffered triangles of open facets
+  int64_t glueBytes = 0;        // the glued surface and its simplification
+  int64_t wholeDomainBytes = 0; // labels of the whole volume (whole-surface pass)
+  int64_t totalBytes() const;
+};
+
+// Throws ConfigError / InputError / ResourceError (memory budget, disk) /
+// InterruptedError (stopped; resume continues).
+RunResult runPipeline(const Config& config, const RunOptions& options, ProgressSink& progress = nullProgress());
+
+// Fingerprint of the settings that determine the outputs (every section but
+// [resources], [log], [output] and [verify]): a resumed run must match it.
+std::string configFingerprint(const Config& config);
+
+}  // namespace grainmesh

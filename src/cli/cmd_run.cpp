@@ -1,0 +1,105 @@
+// grainmesh run CONFIG: the whole pipeline from a run configuration
+// (pipeline/run.hpp). SIGINT/SIGTERM and --max-time stop it at the next unit
+// boundary with exit code 5; --resume continues.
+#include <fmt/format.h>
+#include <spdlog/sinks/basic_file_sink.h>
+#include <spdlog/spdlog.h>
+#include <tbb/global_control.h>
+
+#include <atomic>
+#include <csignal>
+#include <filesystem>
+#include <optional>
+
+#include "cli/cli.hpp"
+#include "grainmesh/errors.hpp"
+#include "grainmesh/pipeline/run.hpp"
+#include "grainmesh/util/memory.hpp"
+
+namespace grainmesh::cli {
+namespace {
+
+std::atomic<bool> stopRequested{false};
+extern "C" void requestStop(int) { stopRequested.store(true); }
+
+struct RunArguments {
+  std::string config;
+  ConfigOptions overrides;
+  bool resume = false;
+  double maxTime = 0;
+  int64_t pauseAfterBatches = -1;
+  std::string pauseMarker;
+};
+
+void run(const RunArguments& arguments, GlobalOptions& global) {
+  ConfigOptions configOptions = arguments.overrides;
+  configOptions.file = arguments.config;
+  const Config config = resolveConfig(configOptions);
+  if (arguments.maxTime < 0) throw ConfigError(fmt::format("--max-time is {}; expected >= 0 seconds", arguments.maxTime));
+  const int64_t threads = config.getInt("resources.threads");
+  std::optional<tbb::global_control> threadLimit;
+  if (threads > 0) threadLimit.emplace(tbb::global_control::max_allowed_parallelism, static_cast<size_t>(threads));
+
+  const std::filesystem::path out = config.getString("output.folder");
+  std::shared_ptr<spdlog::sinks::basic_file_sink_mt> fileSink;
+  if (config.getBool("log.file") && !out.empty()) {
+    std::error_code error;
+    std::filesystem::create_directories(out, error);
+    if (!error) {
+      try {
+        fileSink = std::make_shared<spdlog::sinks::basic_file_sink_mt>((out / "run.log").string(), !arguments.resume);
+        spdlog::default_logger()->sinks().push_back(fileSink);
+      } catch (const spdlog::spdlog_ex& failure) {
+        spdlog::warn("cannot write {}: {}", (out / "run.log").string(), failure.what());
+      }
+    }
+  }
+  struct SinkRemover {
+    std::shared_ptr<spdlog::sinks::basic_file_sink_mt> sink;
+    ~SinkRemover() {
+      if (!sink) return;
+      auto& sinks = spdlog::default_logger()->sinks();
+      sinks.erase(std::remove(sinks.begin(), sinks.end(), sink), sinks.end());
+    }
+  } remover{fileSink};
+
+  stopRequested.store(false);
+  std::signal(SIGTERM, requestStop);
+  std::signal(SIGINT, requestStop);
+  RunOptions options;
+  options.resume = arguments.resume;
+  options.maxSeconds = arguments.maxTime;
+  options.stopRequested = &stopRequested;
+  options.pauseAfterBatches = arguments.pauseAfterBatches;
+  options.pauseMarker = arguments.pauseMarker;
+  auto progress = makeProgressSink(global);
+  const RunResult result = runPipeline(config, options, *progress);
+  std::signal(SIGTERM, SIG_DFL);
+  std::signal(SIGINT, SIG_DFL);
+  spdlog::info("run finished in {:.2f} s: {} midpoint -> {} triangles{}; outputs in {}; peak memory {}", result.seconds,
+               result.midpointTriangles, result.outputTriangles,
+               result.verified ? (result.verifyPassed ? ", verify PASS" : ", verify FAIL") : "",
+               result.outputFolder.string(), formatBytes(peakResidentBytes()));
+  if (result.verified && !result.verifyPassed) global.exitCode = static_cast<int>(ExitCode::kVerifyFailed);
+}
+
+void setup(CLI::App& app, GlobalOptions& global) {
+  auto* command = app.add_subcommand("run", "Run the whole pipeline from a configuration file");
+  auto arguments = std::make_shared<RunArguments>();
+  command->add_option("config", arguments->config, "Run configuration (TOML)")->required();
+  command->add_option("--set", arguments->overrides.assignments, "Override a key: section.key=value (repeatable)");
+  command->add_flag("--resume", arguments->resume,
+                    "Continue the work recorded in the output folder's work/ (safe on a first run)");
+  command->add_option("--max-time", arguments->maxTime,
+                      "Stop at the next unit boundary after this many seconds (exit code 5; --resume continues)");
+  command->add_option("--debug-pause-after-batches", arguments->pauseAfterBatches,
+                      "Testing: after N facet batches, create --debug-pause-marker and wait (for kill -9)")
+      ->group("");
+  command->add_option("--debug-pause-marker", arguments->pauseMarker, "Testing: marker file")->group("");
+  command->callback([arguments, &global] { run(*arguments, global); });
+}
+
+GRAINMESH_REGISTER_COMMAND(5, setup);
+
+}  // namespace
+}  // namespace grainmesh::cli

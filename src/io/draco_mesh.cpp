@@ -1,0 +1,414 @@
+// Draco boundary meshes (docs/formats.md, "Boundary meshes (Draco)").
+//
+// Layout: one Draco point per (vertex, label pair) combination used by some
+// triangle corner. POSITION maps points to the vertices, a GENERIC int32 x 2
+// attribute named "labels" maps them to the distinct label pairs. Draco's
+// edgebreaker builds connectivity from the position values, so the label
+// attribute only adds seams along the boundary edges and costs next to
+// nothing inside a facet. Geometry metadata tags the format and records the
+// vertex count, which the reader checks after merging points by position.
+#include "grainmesh/io/draco_mesh.hpp"
+
+#include <draco/compression/decode.h>
+#include <draco/compression/encode.h>
+#include <draco/mesh/mesh.h>
+#include <draco/metadata/geometry_metadata.h>
+#include <fmt/format.h>
+
+#include <bit>
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <limits>
+#include <map>
+#include <memory>
+#include <string>
+#include <unordered_map>
+#include <vector>
+
+#include "grainmesh/errors.hpp"
+#include "grainmesh/util/atomic_file.hpp"
+#include "grainmesh/volume/volume_header.hpp"
+
+namespace grainmesh {
+namespace {
+
+constexpr const char* kFormatKey = "grainmesh_format";
+constexpr const char* kFormatName = "grainmesh-boundary-mesh";
+constexpr const char* kVersionKey = "grainmesh_format_version";
+constexpr int32_t kFormatVersion = 1;
+constexpr const char* kVertexCountKey = "grainmesh_vertex_count";
+constexpr const char* kTriangleCountKey = "grainmesh_triangle_count";
+constexpr const char* kWindingKey = "grainmesh_winding";
+constexpr const char* kLabelsName = "labels";
+
+using LabelPair = std::array<int32_t, 2>;
+
+// Exact-position key; +0.0f folds -0 into +0 so equal coordinates compare equal.
+struct PositionKey {
+  std::array<uint32_t, 3> bits;
+  bool operator==(const PositionKey&) const = default;
+};
+
+PositionKey positionKey(const std::array<float, 3>& p) {
+  return {{std::bit_cast<uint32_t>(p[0] + 0.0f), std::bit_cast<uint32_t>(p[1] + 0.0f),
+           std::bit_cast<uint32_t>(p[2] + 0.0f)}};
+}
+
+struct PositionKeyHash {
+  size_t operator()(const PositionKey& key) const {
+    uint64_t h = 0x9e3779b97f4a7c15ull;
+    for (uint32_t b : key.bits) {
+      h = (h ^ b) * 0xff51afd7ed558ccdull;
+      h ^= h >> 32;
+    }
+    return static_cast<size_t>(h);
+  }
+};
+
+struct DoubleKeyHash {
+  size_t operator()(const Vec3& p) const {
+    uint64_t h = 0x9e3779b97f4a7c15ull;
+    for (double c : p) {
+      h = (h ^ std::bit_cast<uint64_t>(c + 0.0)) * 0xff51afd7ed558ccdull;  // +0.0 folds -0 into +0
+      h ^= h >> 32;
+    }
+    return static_cast<size_t>(h);
+  }
+};
+
+struct Vec3Equal {
+  bool operator()(const Vec3& a, const Vec3& b) const { return a[0] == b[0] && a[1] == b[1] && a[2] == b[2]; }
+};
+
+void checkOptions(const DracoWriteOptions& options) {
+  if (options.positionQuantizationBits < 0 || options.positionQuantizationBits > 30) {
+    throw ConfigError(fmt::format("draco position quantization bits {} out of range; expected 0 (none) or 1..30",
+                                  options.positionQuantizationBits));
+  }
+  if (options.compressionLevel < 0 || options.compressionLevel > 10) {
+    throw ConfigError(fmt::format("draco compression level {} out of range; expected 0..10",
+                                  options.compressionLevel));
+  }
+}
+
+void checkWritable(const std::filesystem::path& path, const SurfaceMesh& mesh) {
+  const std::string what = "cannot write Draco mesh " + path.string();
+  // Draco 1.5.5 cannot round-trip a mesh without faces (edgebreaker refuses
+  // it, the sequential coder writes a file its decoder rejects).
+  if (mesh.triangles.empty()) throw Error(what + ": the mesh has no triangles (Draco cannot store an empty mesh)");
+  if (mesh.triangleLabels.size() != mesh.triangles.size()) {
+    throw Error(fmt::format("{}: {} triangles but {} label pairs", what, mesh.triangles.size(),
+                            mesh.triangleLabels.size()));
+  }
+  if (mesh.vertices.size() > static_cast<size_t>(std::numeric_limits<int32_t>::max()) ||
+      mesh.triangles.size() > static_cast<size_t>(std::numeric_limits<int32_t>::max() / 3)) {
+    throw Error(fmt::format("{}: {} vertices / {} triangles exceed the int32 range", what, mesh.vertices.size(),
+                            mesh.triangles.size()));
+  }
+  for (size_t v = 0; v < mesh.vertices.size(); ++v) {
+    for (double c : mesh.vertices[v]) {
+      if (!std::isfinite(c)) throw Error(fmt::format("{}: vertex {} has a non-finite coordinate", what, v));
+    }
+  }
+  const auto vertexCount = static_cast<int64_t>(mesh.vertices.size());
+  for (size_t t = 0; t < mesh.triangles.size(); ++t) {
+    for (int32_t v : mesh.triangles[t]) {
+      if (v < 0 || v >= vertexCount) {
+        throw Error(fmt::format("{}: triangle {} has vertex index {} outside [0, {})", what, t, v, vertexCount));
+      }
+    }
+    const LabelPair& labels = mesh.triangleLabels[t];
+    if (!(labels[0] < labels[1]) || labels[0] < kVoidLabel) {
+      throw Error(fmt::format("{}: triangle {} has labels ({}, {}), expected -1 <= label0 < label1", what, t,
+                              labels[0], labels[1]));
+    }
+    // Edgebreaker silently drops triangles with two equal corner positions.
+    const auto& [a, b, c] = mesh.triangles[t];
+    const auto& p = mesh.vertices;
+    if (p[a] == p[b] || p[b] == p[c] || p[c] == p[a]) {
+      throw Error(fmt::format("{}: triangle {} ({}, {}, {}) has two corners at one position; Draco cannot store "
+                              "degenerate triangles",
+                              what, t, a, b, c));
+    }
+  }
+}
+
+// Distinct positions among the vertices that triangles use: what the reader
+// must find again after merging points.
+int64_t distinctUsedPositions(const SurfaceMesh& mesh) {
+  std::vector<bool> used(mesh.vertices.size(), false);
+  for (const auto& triangle : mesh.triangles)
+    for (int32_t v : triangle) used[v] = true;
+  std::unordered_map<Vec3, int, DoubleKeyHash, Vec3Equal> seen;
+  seen.reserve(mesh.vertices.size());
+  for (size_t v = 0; v < mesh.vertices.size(); ++v)
+    if (used[v]) seen.emplace(mesh.vertices[v], 0);
+  return static_cast<int64_t>(seen.size());
+}
+
+std::unique_ptr<draco::Mesh> buildDracoMesh(const SurfaceMesh& mesh, int64_t expectedVertices) {
+  const size_t triangleCount = mesh.triangles.size();
+  // Points: the first (vertex, pair) seen per vertex sits in flat arrays, the
+  // rare extra pairs (triple lines) in a map.
+  std::map<LabelPair, int32_t> pairIndex;
+  std::vector<LabelPair> pairs;
+  std::vector<int32_t> firstPair(mesh.vertices.size(), -1), firstPoint(mesh.vertices.size(), -1);
+  std::unordered_map<uint64_t, int32_t> extraPoints;
+  std::vector<int32_t> pointVertex, pointPair;
+  pointVertex.reserve(mesh.vertices.size() + mesh.vertices.size() / 4);
+  pointPair.reserve(pointVertex.capacity());
+  std::vector<std::array<int32_t, 3>> faces(triangleCount);
+
+  for (size_t t = 0; t < triangleCount; ++t) {
+    auto [it, inserted] = pairIndex.emplace(mesh.triangleLabels[t], static_cast<int32_t>(pairs.size()));
+    if (inserted) pairs.push_back(mesh.triangleLabels[t]);
+    const int32_t pair = it->second;
+    for (int k = 0; k < 3; ++k) {
+      const int32_t v = mesh.triangles[t][k];
+      int32_t point;
+      if (firstPair[v] < 0) {
+        firstPair[v] = pair;
+        point = firstPoint[v] = static_cast<int32_t>(pointVertex.size());
+        pointVertex.push_back(v);
+        pointPair.push_back(pair);
+      } else if (firstPair[v] == pair) {
+        point = firstPoint[v];
+      } else {
+        const uint64_t key = (static_cast<uint64_t>(v) << 32) | static_cast<uint32_t>(pair);
+        auto [extra, added] = extraPoints.emplace(key, static_cast<int32_t>(pointVertex.size()));
+        if (added) {
+          pointVertex.push_back(v);
+          pointPair.push_back(pair);
+        }
+        point = extra->second;
+      }
+      faces[t][k] = point;
+    }
+  }
+
+  auto result = std::make_unique<draco::Mesh>();
+  draco::Mesh& draco = *result;
+  draco.set_num_points(static_cast<uint32_t>(pointVertex.size()));
+  for (const auto& face : faces) {
+    draco.AddFace({draco::PointIndex(face[0]), draco::PointIndex(face[1]), draco::PointIndex(face[2])});
+  }
+
+  draco::GeometryAttribute position;
+  position.Init(draco::GeometryAttribute::POSITION, nullptr, 3, draco::DT_FLOAT32, false, sizeof(float) * 3, 0);
+  const int positionId = draco.AddAttribute(position, false, static_cast<uint32_t>(mesh.vertices.size()));
+  draco::PointAttribute* positions = draco.attribute(positionId);
+  for (size_t v = 0; v < mesh.vertices.size(); ++v) {
+    const std::array<float, 3> p{static_cast<float>(mesh.vertices[v][0]), static_cast<float>(mesh.vertices[v][1]),
+                                 static_cast<float>(mesh.vertices[v][2])};
+    positions->SetAttributeValue(draco::AttributeValueIndex(static_cast<uint32_t>(v)), p.data());
+  }
+
+  draco::GeometryAttribute labels;
+  labels.Init(draco::GeometryAttribute::GENERIC, nullptr, 2, draco::DT_INT32, false, sizeof(int32_t) * 2, 0);
+  const int labelsId = draco.AddAttribute(labels, false, static_cast<uint32_t>(pairs.size()));
+  draco::PointAttribute* labelValues = draco.attribute(labelsId);
+  for (size_t i = 0; i < pairs.size(); ++i) {
+    labelValues->SetAttributeValue(draco::AttributeValueIndex(static_cast<uint32_t>(i)), pairs[i].data());
+  }
+  for (size_t p = 0; p < pointVertex.size(); ++p) {
+    const draco::PointIndex point(static_cast<uint32_t>(p));
+    positions->SetPointMapEntry(point, draco::AttributeValueIndex(static_cast<uint32_t>(pointVertex[p])));
+    labelValues->SetPointMapEntry(point, draco::AttributeValueIndex(static_cast<uint32_t>(pointPair[p])));
+  }
+
+  auto metadata = std::make_unique<draco::GeometryMetadata>();
+  metadata->AddEntryString(kFormatKey, kFormatName);
+  metadata->AddEntryInt(kVersionKey, kFormatVersion);
+  metadata->AddEntryInt(kVertexCountKey, static_cast<int32_t>(expectedVertices));
+  metadata->AddEntryInt(kTriangleCountKey, static_cast<int32_t>(triangleCount));
+  metadata->AddEntryString(kWindingKey, "right-hand normal from label0 into label1");
+  draco.AddMetadata(std::move(metadata));
+  auto labelMetadata = std::make_unique<draco::AttributeMetadata>();
+  labelMetadata->AddEntryString("name", kLabelsName);
+  draco.AddAttributeMetadata(labelsId, std::move(labelMetadata));
+  return result;
+}
+
+std::string encode(const std::filesystem::path& path, const draco::Mesh& mesh, const DracoWriteOptions& options) {
+  draco::Encoder encoder;
+  const int speed = 10 - options.compressionLevel;
+  encoder.SetSpeedOptions(speed, speed);
+  if (options.positionQuantizationBits > 0) {
+    encoder.SetAttributeQuantization(draco::GeometryAttribute::POSITION, options.positionQuantizationBits);
+  }
+  draco::EncoderBuffer buffer;
+  const draco::Status status = encoder.EncodeMeshToBuffer(mesh, &buffer);
+  if (!status.ok()) {
+    throw Error(fmt::format("cannot write Draco mesh {}: the encoder failed: {}", path.string(), status.error_msg()));
+  }
+  return std::string(buffer.data(), buffer.size());
+}
+
+struct DecodedMesh {
+  SurfaceMesh mesh;
+  int32_t recordedVertices = -1;  // -1: not recorded
+  int32_t recordedTriangles = -1;
+};
+
+// Decodes and merges points with identical positions. `source` names the
+// file in messages.
+DecodedMesh decode(const std::string& bytes, const std::string& source) {
+  draco::DecoderBuffer buffer;
+  buffer.Init(bytes.data(), bytes.size());
+  auto type = draco::Decoder::GetEncodedGeometryType(&buffer);
+  if (!type.ok()) {
+    throw InputError(fmt::format("{}: not a Draco file ({})", source, type.status().error_msg()));
+  }
+  if (type.value() != draco::TRIANGULAR_MESH) {
+    throw InputError(source + ": the Draco file holds a point cloud; expected a triangle mesh");
+  }
+  draco::Decoder decoder;
+  auto decoded = decoder.DecodeMeshFromBuffer(&buffer);
+  if (!decoded.ok()) {
+    throw InputError(fmt::format("{}: cannot decode the Draco mesh ({})", source, decoded.status().error_msg()));
+  }
+  const std::unique_ptr<draco::Mesh> draco = std::move(decoded).value();
+
+  DecodedMesh result;
+  const draco::GeometryMetadata* metadata = draco->GetMetadata();
+  if (metadata) {
+    std::string format;
+    int32_t version = 0;
+    if (metadata->GetEntryString(kFormatKey, &format) && format == kFormatName &&
+        metadata->GetEntryInt(kVersionKey, &version) && version > kFormatVersion) {
+      throw InputError(fmt::format("{}: grainmesh Draco format version {}; this build reads up to {}", source,
+                                   version, kFormatVersion));
+    }
+    metadata->GetEntryInt(kVertexCountKey, &result.recordedVertices);
+    metadata->GetEntryInt(kTriangleCountKey, &result.recordedTriangles);
+  }
+
+  const draco::PointAttribute* positions = draco->GetNamedAttribute(draco::GeometryAttribute::POSITION);
+  if (!positions || positions->num_components() != 3) {
+    throw InputError(source + ": the Draco mesh has no 3-component POSITION attribute");
+  }
+  const int labelsId = draco->GetAttributeIdByMetadataEntry("name", kLabelsName);
+  if (labelsId < 0) {
+    throw InputError(source + ": the Draco mesh has no attribute named 'labels' (expected the triangles' label "
+                              "pairs, as grainmesh writes them)");
+  }
+  const draco::PointAttribute* labels = draco->attribute(labelsId);
+  if (labels->num_components() != 2 || !draco::IsDataTypeIntegral(labels->data_type())) {
+    throw InputError(source + ": the Draco 'labels' attribute must hold 2 integer components per corner");
+  }
+
+  SurfaceMesh& mesh = result.mesh;
+  const uint32_t faceCount = draco->num_faces();
+  mesh.triangles.resize(faceCount);
+  mesh.triangleLabels.resize(faceCount);
+  std::vector<int32_t> valueVertex(positions->size(), -1);  // position value -> merged vertex
+  std::unordered_map<PositionKey, int32_t, PositionKeyHash> vertexAt;
+  vertexAt.reserve(positions->size());
+  for (uint32_t f = 0; f < faceCount; ++f) {
+    const draco::Mesh::Face& face = draco->face(draco::FaceIndex(f));
+    std::array<LabelPair, 3> corner{};
+    for (int k = 0; k < 3; ++k) {
+      const draco::AttributeValueIndex value = positions->mapped_index(face[k]);
+      if (value.value() >= positions->size()) {
+        throw InputError(fmt::format("{}: face {} refers to a missing position", source, f));
+      }
+      int32_t& vertex = valueVertex[value.value()];
+      if (vertex < 0) {
+        std::array<float, 3> p{};
+        if (!positions->ConvertValue<float>(value, 3, p.data())) {
+          throw InputError(fmt::format("{}: cannot read position {}", source, value.value()));
+        }
+        for (float c : p) {
+          if (!std::isfinite(c)) throw InputError(fmt::format("{}: position {} is not finite", source, value.value()));
+        }
+        auto [it, inserted] = vertexAt.emplace(positionKey(p), static_cast<int32_t>(mesh.vertices.size()));
+        if (inserted) mesh.vertices.push_back({p[0], p[1], p[2]});
+        vertex = it->second;
+      }
+      mesh.triangles[f][k] = vertex;
+      if (!labels->ConvertValue<int32_t>(labels->mapped_index(face[k]), 2, corner[k].data())) {
+        throw InputError(fmt::format("{}: cannot read the labels of face {}", source, f));
+      }
+    }
+    if (corner[0] != corner[1] || corner[0] != corner[2]) {
+      throw InputError(fmt::format("{}: face {} has different labels at its corners ({}, {}), ({}, {}), ({}, {}); "
+                                   "expected one pair per triangle",
+                                   source, f, corner[0][0], corner[0][1], corner[1][0], corner[1][1], corner[2][0],
+                                   corner[2][1]));
+    }
+    if (!(corner[0][0] < corner[0][1]) || corner[0][0] < kVoidLabel) {
+      throw InputError(fmt::format("{}: face {} has labels ({}, {}); expected -1 <= label0 < label1", source, f,
+                                   corner[0][0], corner[0][1]));
+    }
+    mesh.triangleLabels[f] = corner[0];
+  }
+  return result;
+}
+
+void checkCounts(const DecodedMesh& decoded, const std::string& source) {
+  if (decoded.recordedTriangles >= 0 &&
+      static_cast<int64_t>(decoded.mesh.triangles.size()) != decoded.recordedTriangles) {
+    throw InputError(fmt::format("{}: {} triangles decoded, the writer recorded {}", source,
+                                 decoded.mesh.triangles.size(), decoded.recordedTriangles));
+  }
+  if (decoded.recordedVertices >= 0 &&
+      static_cast<int64_t>(decoded.mesh.vertices.size()) != decoded.recordedVertices) {
+    throw InputError(fmt::format("{}: {} distinct vertex positions decoded, the writer recorded {} (vertices "
+                                 "collapsed by quantisation?)",
+                                 source, decoded.mesh.vertices.size(), decoded.recordedVertices));
+  }
+}
+
+}  // namespace
+
+void writeDracoMesh(const std::filesystem::path& path, const SurfaceMesh& mesh, const DracoWriteOptions& options) {
+  checkOptions(options);
+  checkWritable(path, mesh);
+  AtomicOutputPath output(path);
+  const int64_t expectedVertices = distinctUsedPositions(mesh);
+  const std::string bytes = encode(path, *buildDracoMesh(mesh, expectedVertices), options);
+
+  if (options.verifyVertices) {
+    const DecodedMesh check = decode(bytes, path.string() + " (encoded)");
+    const auto found = static_cast<int64_t>(check.mesh.vertices.size());
+    if (found != expectedVertices || check.mesh.triangles.size() != mesh.triangles.size()) {
+      const bool quantised = options.positionQuantizationBits > 0;
+      throw ConfigError(fmt::format(
+          "cannot write Draco mesh {}: {} merges {} of {} distinct vertices ({} of {} triangles left); {}",
+          path.string(),
+          quantised ? fmt::format("{}-bit position quantisation", options.positionQuantizationBits)
+                    : std::string("rounding to float32"),
+          expectedVertices - found, expectedVertices, check.mesh.triangles.size(), mesh.triangles.size(),
+          quantised ? "raise the quantisation bits (or use 0 for none)"
+                    : "vertices closer than float32 resolution cannot be stored in Draco"));
+    }
+  }
+
+  std::FILE* file = std::fopen(output.temporaryPath().c_str(), "wb");
+  if (!file) throw ResourceError("cannot open " + path.string() + " for writing: " + std::strerror(errno));
+  const bool written = std::fwrite(bytes.data(), 1, bytes.size(), file) == bytes.size();
+  const int writeErrno = errno;
+  const bool closed = std::fclose(file) == 0;
+  if (!written || !closed) {
+    throw ResourceError("cannot write " + path.string() + ": " + std::strerror(written ? errno : writeErrno));
+  }
+  output.commit();
+}
+
+SurfaceMesh readDracoMesh(const std::filesystem::path& path) {
+  const std::string source = path.string();
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(path, ec)) throw InputError(source + ": no such file");
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw InputError(source + ": cannot open for reading");
+  std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  if (in.bad()) throw InputError(source + ": read error");
+  DecodedMesh decoded = decode(bytes, source);
+  checkCounts(decoded, source);
+  return std::move(decoded.mesh);
+}
+
+}  // namespace grainmesh

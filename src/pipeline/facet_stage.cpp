@@ -1,0 +1,282 @@
+#include "grainmesh/pipeline/facet_stage.hpp"
+
+#include <fmt/format.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <chrono>
+#include <numeric>
+#include <unordered_map>
+
+#include "grainmesh/errors.hpp"
+#include "grainmesh/extract/midpoint_surface.hpp"
+#include "grainmesh/extract/tet_domain.hpp"
+#include "grainmesh/simplify/collision.hpp"
+
+namespace grainmesh {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double since(Clock::time_point start) { return std::chrono::duration<double>(Clock::now() - start).count(); }
+
+uint64_t pairKey(const std::array<int32_t, 2>& labels) {
+  return (static_cast<uint64_t>(static_cast<uint32_t>(labels[0])) << 32) | static_cast<uint32_t>(labels[1]);
+}
+
+// The triangles of one facet seen so far, with its own vertex numbering.
+struct OpenFacet {
+  SurfaceMesh mesh;
+  std::vector<uint8_t> hookFlags;
+  std::unordered_map<uint64_t, int32_t> localOfId;
+};
+
+std::vector<uint8_t> hookFlagsOf(const SurfaceMesh& mesh, const VolumeHeader& header) {
+  std::vector<uint8_t> tripleVertex(mesh.vertices.size());
+  for (size_t v = 0; v < mesh.vertices.size(); ++v) tripleVertex[v] = isTripleLineVertex(header, mesh.vertexIds[v]);
+  std::vector<uint8_t> flags(mesh.triangles.size());
+  for (size_t t = 0; t < mesh.triangles.size(); ++t) {
+    const auto& tri = mesh.triangles[t];
+    flags[t] = tripleVertex[tri[0]] | tripleVertex[tri[1]] | tripleVertex[tri[2]];
+  }
+  return flags;
+}
+
+// Label slices [z0, z1) of the volume as a domain of their own: cubes that
+// touch the window's artificial padding (anything but the real void outside
+// the volume) are unknown, so every test reaching them refuses.
+DomainLabels loadWindow(VolumeReader& volume, int64_t z0, int64_t z1) {
+  const VolumeHeader& full = volume.header();
+  VolumeHeader header = full;
+  header.dims.nz = z1 - z0;
+  header.origin[2] = full.origin[2] + full.spacing[2] * static_cast<double>(z0);
+  header.knownSlices.clear();
+  const int64_t n = header.dims.nz;
+  const int64_t knownBegin = z0 == 0 ? 0 : 1;
+  const int64_t knownEnd = z1 == full.dims.nz ? n : n - 1;
+  DomainLabels domain(header, knownBegin, knownEnd);
+  std::vector<int32_t> slice(static_cast<size_t>(full.dims.sliceVoxels()));
+  for (int64_t z = z0; z < z1; ++z) {
+    volume.readLabels(z, slice);
+    domain.setSlice(z - z0, slice);
+  }
+  return domain;
+}
+
+}  // namespace
+
+bool isTripleLineVertex(const VolumeHeader& header, uint64_t vertexId) {
+  // Ids are lattice points (tet_domain.hpp); the lattice depends only on the
+  // dims, so one per header is cheap enough to build per query batch, but
+  // cache the last one.
+  thread_local Dims cachedDims{};
+  thread_local std::optional<SurfaceVertexLattice> lattice;
+  if (!lattice || cachedDims.nx != header.dims.nx || cachedDims.ny != header.dims.ny ||
+      cachedDims.nz != header.dims.nz) {
+    lattice.emplace(header);
+    cachedDims = header.dims;
+  }
+  return surfaceVertexKind(lattice->point(vertexId)) != SurfaceVertexKind::kEdgeMidpoint;
+}
+
+FacetStageStats runFacetStage(VolumeReader& volume, const FacetIndex& index, FacetStore& store,
+                              const FacetStageOptions& options, ProgressSink& progress) {
+  const auto start = Clock::now();
+  const VolumeHeader& header = volume.header();
+  const int64_t nz = header.dims.nz;
+  if (options.chunkLayers < 1) throw ConfigError("simplify.chunk_layers must be >= 1");
+  FacetStageStats stats;
+  const int64_t facetCount = static_cast<int64_t>(index.entries.size());
+  stats.facets = facetCount;
+
+  std::vector<uint8_t> stored(static_cast<size_t>(facetCount), 0);
+  for (int64_t id : store.ids()) {
+    if (id < 0 || id >= facetCount) {
+      throw InputError(fmt::format("facet store holds facet {}, but the index has {} facets: the work folder "
+                                   "belongs to another volume",
+                                   id, facetCount));
+    }
+    stored[static_cast<size_t>(id)] = 1;
+    ++stats.facetsFromStore;
+  }
+  std::unordered_map<uint64_t, int64_t> facetOfPair;
+  facetOfPair.reserve(static_cast<size_t>(facetCount));
+  for (int64_t f = 0; f < facetCount; ++f) facetOfPair.emplace(pairKey(index.entries[f].labels), f);
+
+  // Facets in the order they complete (last layer), ties by id.
+  std::vector<int64_t> completion(static_cast<size_t>(facetCount));
+  std::iota(completion.begin(), completion.end(), 0);
+  std::stable_sort(completion.begin(), completion.end(), [&](int64_t p, int64_t q) {
+    return index.entries[p].lastLayer() < index.entries[q].lastLayer();
+  });
+  size_t nextComplete = 0;
+
+  std::unordered_map<int64_t, OpenFacet> open;
+  int64_t openTriangles = 0;
+  progress.begin("facets", facetCount);
+  int64_t facetsDone = stats.facetsFromStore;
+
+  auto processBatch = [&](std::vector<int64_t>& batch) {
+    if (batch.empty()) return;
+    int64_t firstLayer = nz + 1, lastLayer = 0;
+    for (int64_t f : batch) {
+      firstLayer = std::min(firstLayer, index.entries[f].firstLayer());
+      lastLayer = std::max(lastLayer, index.entries[f].lastLayer());
+    }
+    // Facet vertices lie in voxel slices [firstLayer - 1, lastLayer]; one
+    // slice of margin each side, plus the window's unknown border slice.
+    const int64_t z0 = std::max<int64_t>(0, firstLayer - 3);
+    const int64_t z1 = std::min<int64_t>(nz, lastLayer + 3);
+    auto simplifyStart = Clock::now();
+    std::vector<FacetRecord> records(batch.size());
+    std::vector<int64_t> collapses(batch.size(), 0);
+    {
+      std::optional<DomainLabels> domain;
+      if (options.simplify) {
+        domain.emplace(loadWindow(volume, z0, z1));
+        stats.maxWindowSlices = std::max(stats.maxWindowSlices, z1 - z0);
+      }
+      std::vector<OpenFacet*> facets(batch.size());
+      for (size_t i = 0; i < batch.size(); ++i) facets[i] = &open.at(batch[i]);
+      tbb::parallel_for(size_t{0}, batch.size(), [&](size_t i) {
+        OpenFacet& facet = *facets[i];
+        FacetRecord& record = records[i];
+        record.inputTriangles = static_cast<int64_t>(facet.mesh.triangles.size());
+        if (options.simplify && !facet.mesh.triangles.empty()) {
+          SimplifyOptions simplifyOptions = options.simplifyOptions;
+          simplifyOptions.lockedTriangles.clear();
+          for (size_t t = 0; t < facet.hookFlags.size(); ++t) {
+            if (facet.hookFlags[t]) simplifyOptions.lockedTriangles.push_back(static_cast<int32_t>(t));
+          }
+          simplifyOptions.slabCells = 0;  // facets run in parallel; each one serially
+          simplifyOptions.timeTests = false;
+          const SimplifyResult result = simplifySurface(facet.mesh, *domain, simplifyOptions);
+          collapses[i] = result.stats.collapsesAccepted;
+          facet.hookFlags = hookFlagsOf(facet.mesh, header);
+        }
+        record.mesh = std::move(facet.mesh);
+        record.hookFlags = std::move(facet.hookFlags);
+      });
+    }
+    stats.simplifySeconds += since(simplifyStart);
+    auto storeStart = Clock::now();
+    std::vector<std::pair<int64_t, const FacetRecord*>> entries;
+    entries.reserve(batch.size());
+    for (size_t i = 0; i < batch.size(); ++i) {
+      entries.emplace_back(batch[i], &records[i]);
+      stats.midpointTriangles += records[i].inputTriangles;
+      stats.outputTriangles += static_cast<int64_t>(records[i].mesh.triangles.size());
+      for (uint8_t flag : records[i].hookFlags) stats.hookTriangles += flag;
+      stats.collapses += collapses[i];
+      openTriangles -= records[i].inputTriangles;
+      open.erase(batch[i]);
+    }
+    store.putBatch(entries);
+    stats.storeSeconds += since(storeStart);
+    ++stats.batches;
+    facetsDone += static_cast<int64_t>(batch.size());
+    progress.update(facetsDone);
+    batch.clear();
+    if (options.checkpoint) options.checkpoint();
+  };
+
+  std::vector<int64_t> batch;
+  for (int64_t layer = 0; layer <= nz; layer += options.chunkLayers) {
+    const int64_t layerEnd = std::min(layer + options.chunkLayers, nz + 1);
+    // Skip extraction when every facet of these layers is stored already.
+    bool needed = false;
+    for (size_t k = nextComplete; k < completion.size() && !needed; ++k) {
+      const int64_t f = completion[k];
+      needed = !stored[f] && index.entries[f].firstLayer() < layerEnd;
+    }
+    if (needed) {
+      auto extractStart = Clock::now();
+      ExtractOptions extractOptions;
+      extractOptions.layerBegin = layer;
+      extractOptions.layerEnd = layerEnd;
+      ExtractResult piece = extractMidpointSurface(volume, extractOptions);
+      const SurfaceMesh& mesh = piece.mesh;
+      std::vector<uint8_t> tripleVertex(mesh.vertices.size());
+      for (size_t v = 0; v < mesh.vertices.size(); ++v) tripleVertex[v] = isTripleLineVertex(header, mesh.vertexIds[v]);
+      for (size_t t = 0; t < mesh.triangles.size(); ++t) {
+        const auto found = facetOfPair.find(pairKey(mesh.triangleLabels[t]));
+        if (found == facetOfPair.end()) {
+          throw Error(fmt::format("facet index has no entry for labels {} | {}", mesh.triangleLabels[t][0],
+                                          mesh.triangleLabels[t][1]));
+        }
+        const int64_t f = found->second;
+        if (stored[f]) continue;
+        OpenFacet& facet = open[f];
+        std::array<int32_t, 3> local{};
+        for (int c = 0; c < 3; ++c) {
+          const int32_t v = mesh.triangles[t][c];
+          auto [it, inserted] =
+              facet.localOfId.try_emplace(mesh.vertexIds[v], static_cast<int32_t>(facet.mesh.vertices.size()));
+          if (inserted) {
+            facet.mesh.vertices.push_back(mesh.vertices[v]);
+            facet.mesh.vertexIds.push_back(mesh.vertexIds[v]);
+          }
+          local[c] = it->second;
+        }
+        facet.mesh.triangles.push_back(local);
+        facet.mesh.triangleLabels.push_back(mesh.triangleLabels[t]);
+        facet.hookFlags.push_back(tripleVertex[mesh.triangles[t][0]] | tripleVertex[mesh.triangles[t][1]] |
+                                  tripleVertex[mesh.triangles[t][2]]);
+        ++openTriangles;
+      }
+      stats.extractSeconds += since(extractStart);
+      stats.maxOpenTriangles = std::max(stats.maxOpenTriangles, openTriangles);
+    }
+    // Facets whose last layer is below layerEnd are complete.
+    while (nextComplete < completion.size() && index.entries[completion[nextComplete]].lastLayer() < layerEnd) {
+      const int64_t f = completion[nextComplete++];
+      if (stored[f]) continue;
+      open[f];  // a pair touching only across a cube diagonal has no triangles: store it empty
+      batch.push_back(f);
+    }
+    std::sort(batch.begin(), batch.end());
+    processBatch(batch);
+  }
+  progress.end();
+  if (!open.empty()) throw Error(fmt::format("{} facets left open after the last layer", open.size()));
+  stats.seconds = since(start);
+  return stats;
+}
+
+SurfaceMesh glueFacets(const FacetStore& store, GlueStats* stats) {
+  const auto start = Clock::now();
+  SurfaceMesh glued;
+  std::unordered_map<uint64_t, int32_t> indexOfId;
+  int64_t facets = 0, shared = 0;
+  store.forEach([&](int64_t facetId, const FacetRecord& record) {
+    const SurfaceMesh& mesh = record.mesh;
+    std::vector<int32_t> remap(mesh.vertices.size());
+    for (size_t v = 0; v < mesh.vertices.size(); ++v) {
+      auto [it, inserted] = indexOfId.try_emplace(mesh.vertexIds[v], static_cast<int32_t>(glued.vertices.size()));
+      if (inserted) {
+        glued.vertices.push_back(mesh.vertices[v]);
+        glued.vertexIds.push_back(mesh.vertexIds[v]);
+      } else {
+        ++shared;
+        if (glued.vertices[it->second] != mesh.vertices[v]) {
+          throw InputError(fmt::format("glue: facet {} moved shared vertex {} (a hook vertex must stay fixed)", facetId,
+                                       mesh.vertexIds[v]));
+        }
+      }
+      remap[v] = it->second;
+    }
+    for (const auto& tri : mesh.triangles) glued.triangles.push_back({remap[tri[0]], remap[tri[1]], remap[tri[2]]});
+    glued.triangleLabels.insert(glued.triangleLabels.end(), mesh.triangleLabels.begin(), mesh.triangleLabels.end());
+    ++facets;
+  });
+  if (stats) {
+    stats->facets = facets;
+    stats->triangles = static_cast<int64_t>(glued.triangles.size());
+    stats->vertices = static_cast<int64_t>(glued.vertices.size());
+    stats->sharedVertices = shared;
+    stats->seconds = since(start);
+  }
+  return glued;
+}
+
+}  // namespace grainmesh

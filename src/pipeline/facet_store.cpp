@@ -1,0 +1,254 @@
+#include "grainmesh/pipeline/facet_store.hpp"
+
+#include <fmt/format.h>
+#include <lmdb.h>
+
+#include <array>
+#include <cstring>
+
+#include "grainmesh/errors.hpp"
+
+namespace grainmesh {
+
+namespace {
+
+constexpr uint32_t kRecordMagic = 0x46474d31;  // "GMF1"
+
+void check(int rc, const std::string& what) {
+  if (rc != MDB_SUCCESS) throw ResourceError(fmt::format("facet store: {}: {}", what, mdb_strerror(rc)));
+}
+
+// Big-endian keys sort numerically in LMDB's default byte order.
+std::array<uint8_t, 8> facetKey(int64_t id) {
+  std::array<uint8_t, 8> key{};
+  const uint64_t value = static_cast<uint64_t>(id);
+  for (int i = 0; i < 8; ++i) key[i] = static_cast<uint8_t>(value >> (56 - 8 * i));
+  return key;
+}
+
+int64_t keyToId(const MDB_val& key) {
+  uint64_t value = 0;
+  const auto* bytes = static_cast<const uint8_t*>(key.mv_data);
+  for (int i = 0; i < 8; ++i) value = (value << 8) | bytes[i];
+  return static_cast<int64_t>(value);
+}
+
+template <typename T>
+void append(std::vector<uint8_t>& out, const T* data, size_t count) {
+  // resize + memcpy: gcc 12 warns falsely (-Wstringop-overflow) on insert.
+  const size_t size = count * sizeof(T), offset = out.size();
+  if (size == 0) return;
+  out.resize(offset + size);
+  std::memcpy(out.data() + offset, data, size);
+}
+
+class Reader {
+ public:
+  explicit Reader(std::span<const uint8_t> bytes) : bytes_(bytes) {}
+  template <typename T>
+  void read(T* data, size_t count) {
+    const size_t size = count * sizeof(T);
+    if (size > bytes_.size() - offset_) throw InputError("facet store: truncated facet record");
+    std::memcpy(data, bytes_.data() + offset_, size);
+    offset_ += size;
+  }
+  template <typename T>
+  T value() {
+    T v{};
+    read(&v, 1);
+    return v;
+  }
+  bool atEnd() const { return offset_ == bytes_.size(); }
+
+ private:
+  std::span<const uint8_t> bytes_;
+  size_t offset_ = 0;
+};
+
+struct Txn {
+  MDB_txn* txn = nullptr;
+  Txn(MDB_env* env, unsigned flags) { check(mdb_txn_begin(env, nullptr, flags, &txn), "begin transaction"); }
+  ~Txn() {
+    if (txn) mdb_txn_abort(txn);
+  }
+  void commit() {
+    const int rc = mdb_txn_commit(txn);
+    txn = nullptr;
+    check(rc, "commit");
+  }
+};
+
+}  // namespace
+
+std::vector<uint8_t> encodeFacetRecord(const FacetRecord& record) {
+  const SurfaceMesh& mesh = record.mesh;
+  if (mesh.vertexIds.size() != mesh.vertices.size() || mesh.triangleLabels.size() != mesh.triangles.size() ||
+      record.hookFlags.size() != mesh.triangles.size()) {
+    throw std::invalid_argument("encodeFacetRecord: inconsistent record");
+  }
+  std::vector<uint8_t> out;
+  const uint64_t vertices = mesh.vertices.size(), triangles = mesh.triangles.size();
+  out.reserve(32 + vertices * 32 + triangles * 21);
+  append(out, &kRecordMagic, 1);
+  append(out, &vertices, 1);
+  append(out, &triangles, 1);
+  const int64_t input = record.inputTriangles;
+  append(out, &input, 1);
+  append(out, mesh.vertexIds.data(), vertices);
+  append(out, mesh.vertices.data()->data(), vertices * 3);
+  if (triangles) {
+    append(out, mesh.triangles.data()->data(), triangles * 3);
+    append(out, mesh.triangleLabels.data()->data(), triangles * 2);
+    append(out, record.hookFlags.data(), triangles);
+  }
+  return out;
+}
+
+FacetRecord decodeFacetRecord(std::span<const uint8_t> bytes) {
+  Reader reader(bytes);
+  if (reader.value<uint32_t>() != kRecordMagic) throw InputError("facet store: not a facet record (bad magic)");
+  const auto vertices = reader.value<uint64_t>();
+  const auto triangles = reader.value<uint64_t>();
+  if (vertices > bytes.size() || triangles > bytes.size()) throw InputError("facet store: corrupt facet record");
+  FacetRecord record;
+  record.inputTriangles = reader.value<int64_t>();
+  SurfaceMesh& mesh = record.mesh;
+  mesh.vertexIds.resize(vertices);
+  mesh.vertices.resize(vertices);
+  mesh.triangles.resize(triangles);
+  mesh.triangleLabels.resize(triangles);
+  record.hookFlags.resize(triangles);
+  reader.read(mesh.vertexIds.data(), vertices);
+  reader.read(mesh.vertices.data()->data(), vertices * 3);
+  if (triangles) {
+    reader.read(mesh.triangles.data()->data(), triangles * 3);
+    reader.read(mesh.triangleLabels.data()->data(), triangles * 2);
+    reader.read(record.hookFlags.data(), triangles);
+  }
+  if (!reader.atEnd()) throw InputError("facet store: trailing bytes in a facet record");
+  for (const auto& triangle : mesh.triangles) {
+    for (int32_t v : triangle) {
+      if (v < 0 || static_cast<uint64_t>(v) >= vertices) throw InputError("facet store: vertex index out of range");
+    }
+  }
+  return record;
+}
+
+struct FacetStore::Impl {
+  MDB_env* env = nullptr;
+  MDB_dbi facets = 0, meta = 0;
+  std::filesystem::path folder;
+  ~Impl() {
+    if (env) mdb_env_close(env);
+  }
+};
+
+FacetStore::FacetStore(const std::filesystem::path& folder, const FacetStoreOptions& options)
+    : impl_(std::make_unique<Impl>()) {
+  impl_->folder = folder;
+  std::error_code error;
+  std::filesystem::create_directories(folder, error);
+  if (error) throw ResourceError(fmt::format("facet store: cannot create {}: {}", folder.string(), error.message()));
+  check(mdb_env_create(&impl_->env), "create environment");
+  check(mdb_env_set_maxdbs(impl_->env, 4), "set max dbs");
+  check(mdb_env_set_mapsize(impl_->env, options.mapSizeBytes), "set map size");
+  const int rc = mdb_env_open(impl_->env, folder.c_str(), MDB_NOTLS, 0644);
+  if (rc != MDB_SUCCESS) {
+    throw ResourceError(fmt::format("facet store: cannot open {}: {}", folder.string(), mdb_strerror(rc)));
+  }
+  Txn txn(impl_->env, 0);
+  check(mdb_dbi_open(txn.txn, "facets", MDB_CREATE, &impl_->facets), "open facets table");
+  check(mdb_dbi_open(txn.txn, "meta", MDB_CREATE, &impl_->meta), "open meta table");
+  txn.commit();
+}
+
+FacetStore::~FacetStore() = default;
+
+void FacetStore::putBatch(std::span<const std::pair<int64_t, const FacetRecord*>> records) {
+  Txn txn(impl_->env, 0);
+  for (const auto& [id, record] : records) {
+    std::vector<uint8_t> bytes = encodeFacetRecord(*record);
+    auto key = facetKey(id);
+    MDB_val k{key.size(), key.data()};
+    MDB_val v{bytes.size(), bytes.data()};
+    check(mdb_put(txn.txn, impl_->facets, &k, &v, 0), fmt::format("write facet {}", id));
+  }
+  txn.commit();
+}
+
+std::optional<FacetRecord> FacetStore::get(int64_t facetId) const {
+  Txn txn(impl_->env, MDB_RDONLY);
+  auto key = facetKey(facetId);
+  MDB_val k{key.size(), key.data()}, v{};
+  const int rc = mdb_get(txn.txn, impl_->facets, &k, &v);
+  if (rc == MDB_NOTFOUND) return std::nullopt;
+  check(rc, fmt::format("read facet {}", facetId));
+  return decodeFacetRecord({static_cast<const uint8_t*>(v.mv_data), v.mv_size});
+}
+
+bool FacetStore::contains(int64_t facetId) const {
+  Txn txn(impl_->env, MDB_RDONLY);
+  auto key = facetKey(facetId);
+  MDB_val k{key.size(), key.data()}, v{};
+  const int rc = mdb_get(txn.txn, impl_->facets, &k, &v);
+  if (rc == MDB_NOTFOUND) return false;
+  check(rc, fmt::format("read facet {}", facetId));
+  return true;
+}
+
+std::vector<int64_t> FacetStore::ids() const {
+  std::vector<int64_t> result;
+  Txn txn(impl_->env, MDB_RDONLY);
+  MDB_cursor* cursor = nullptr;
+  check(mdb_cursor_open(txn.txn, impl_->facets, &cursor), "open cursor");
+  MDB_val k{}, v{};
+  for (int rc = mdb_cursor_get(cursor, &k, &v, MDB_FIRST); rc == MDB_SUCCESS;
+       rc = mdb_cursor_get(cursor, &k, &v, MDB_NEXT)) {
+    result.push_back(keyToId(k));
+  }
+  mdb_cursor_close(cursor);
+  return result;
+}
+
+int64_t FacetStore::size() const {
+  Txn txn(impl_->env, MDB_RDONLY);
+  MDB_stat stat{};
+  check(mdb_stat(txn.txn, impl_->facets, &stat), "stat");
+  return static_cast<int64_t>(stat.ms_entries);
+}
+
+void FacetStore::forEach(const std::function<void(int64_t, const FacetRecord&)>& visit) const {
+  Txn txn(impl_->env, MDB_RDONLY);
+  MDB_cursor* cursor = nullptr;
+  check(mdb_cursor_open(txn.txn, impl_->facets, &cursor), "open cursor");
+  MDB_val k{}, v{};
+  try {
+    for (int rc = mdb_cursor_get(cursor, &k, &v, MDB_FIRST); rc == MDB_SUCCESS;
+         rc = mdb_cursor_get(cursor, &k, &v, MDB_NEXT)) {
+      visit(keyToId(k), decodeFacetRecord({static_cast<const uint8_t*>(v.mv_data), v.mv_size}));
+    }
+  } catch (...) {
+    mdb_cursor_close(cursor);
+    throw;
+  }
+  mdb_cursor_close(cursor);
+}
+
+void FacetStore::putMeta(const std::string& key, const std::string& value) {
+  Txn txn(impl_->env, 0);
+  MDB_val k{key.size(), const_cast<char*>(key.data())};
+  MDB_val v{value.size(), const_cast<char*>(value.data())};
+  check(mdb_put(txn.txn, impl_->meta, &k, &v, 0), "write meta " + key);
+  txn.commit();
+}
+
+std::optional<std::string> FacetStore::getMeta(const std::string& key) const {
+  Txn txn(impl_->env, MDB_RDONLY);
+  MDB_val k{key.size(), const_cast<char*>(key.data())}, v{};
+  const int rc = mdb_get(txn.txn, impl_->meta, &k, &v);
+  if (rc == MDB_NOTFOUND) return std::nullopt;
+  check(rc, "read meta " + key);
+  return std::string(static_cast<const char*>(v.mv_data), v.mv_size);
+}
+
+}  // namespace grainmesh

@@ -1,0 +1,392 @@
+#include "grainmesh/pipeline/run.hpp"
+
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <thread>
+
+#include "grainmesh/errors.hpp"
+#include "grainmesh/extract/facet_index.hpp"
+#include "grainmesh/interpolate/interpolate.hpp"
+#include "grainmesh/io/draco_mesh.hpp"
+#include "grainmesh/io/dream3d_mesh.hpp"
+#include "grainmesh/io/ply_mesh.hpp"
+#include "grainmesh/io/volume_io.hpp"
+#include "grainmesh/pipeline/facet_stage.hpp"
+#include "grainmesh/pipeline/input.hpp"
+#include "grainmesh/pipeline/stage_options.hpp"
+#include "grainmesh/simplify/collision.hpp"
+#include "grainmesh/util/atomic_file.hpp"
+#include "grainmesh/util/memory.hpp"
+#include "grainmesh/verify/verify_mesh.hpp"
+
+namespace grainmesh {
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+using nlohmann::json;
+
+namespace {
+
+double since(Clock::time_point start) { return std::chrono::duration<double>(Clock::now() - start).count(); }
+
+uint64_t fnv1a(const std::string& text) {
+  uint64_t hash = 1469598103934665603ull;
+  for (unsigned char c : text) {
+    hash ^= c;
+    hash *= 1099511628211ull;
+  }
+  return hash;
+}
+
+int64_t physicalMemoryBytes() {
+  const long pages = sysconf(_SC_PHYS_PAGES), pageSize = sysconf(_SC_PAGESIZE);
+  return pages > 0 && pageSize > 0 ? static_cast<int64_t>(pages) * pageSize : int64_t{8} << 30;
+}
+
+int64_t memoryLimitBytes(const Config& config) {
+  const std::string text = config.getString("resources.memory_limit");
+  if (text == "auto") return physicalMemoryBytes() / 5 * 4;
+  return parseBytes(text);
+}
+
+void writeJsonAtomically(const fs::path& path, const json& document) {
+  AtomicOutputPath output(path);
+  {
+    std::ofstream stream(output.temporaryPath());
+    stream << document.dump(2) << '\n';
+    stream.flush();
+    if (!stream) throw ResourceError(fmt::format("{}: cannot write (disk full?)", path.string()));
+  }
+  output.commit();
+}
+
+json readJson(const fs::path& path) {
+  std::ifstream stream(path);
+  try {
+    return json::parse(stream);
+  } catch (const json::exception& error) {
+    throw InputError(fmt::format("{}: not a valid manifest ({}); remove the work folder or run without --resume",
+                                 path.string(), error.what()));
+  }
+}
+
+// The work folder's record of finished units (written atomically after each).
+class Manifest {
+ public:
+  Manifest(fs::path path, std::string fingerprint) : path_(std::move(path)) {
+    document_ = {{"format", "grainmesh-work"}, {"version", 1}, {"fingerprint", std::move(fingerprint)},
+                 {"units", json::object()}};
+  }
+  void load() { document_ = readJson(path_); }
+  bool exists() const { return fs::exists(path_); }
+  std::string fingerprint() const { return document_.value("fingerprint", ""); }
+  bool done(const std::string& unit) const { return document_["units"].contains(unit); }
+  void markDone(const std::string& unit, json details = json::object()) {
+    document_["units"][unit] = std::move(details);
+    writeJsonAtomically(path_, document_);
+  }
+  const json& units() const { return document_["units"]; }
+
+ private:
+  fs::path path_;
+  json document_;
+};
+
+int64_t directoryBytes(const fs::path& folder) {
+  int64_t bytes = 0;
+  std::error_code error;
+  for (const auto& entry : fs::recursive_directory_iterator(folder, error)) {
+    if (entry.is_regular_file(error)) bytes += static_cast<int64_t>(entry.file_size(error));
+  }
+  return bytes;
+}
+
+// Triangles per domain cube of a label pair in the midpoint surface,
+// measured on Voronoi grains (a mixed cube holds about three triangles of
+// each of its pairs); used only to plan memory.
+constexpr double kTrianglesPerPairCube = 3.2;
+constexpr int64_t kOpenTriangleBytes = 96;    // mesh arrays, id map, hook flag
+constexpr int64_t kGluedTriangleBytes = 400;  // glued mesh plus the simplifier's working set
+constexpr double kGluedFraction = 0.3;        // per-facet output / midpoint triangles (hooks stay)
+
+MemoryPlan planMemory(const VolumeHeader& header, const FacetIndex& index, int64_t chunkLayers, bool simplify) {
+  MemoryPlan plan;
+  const Dims& d = header.dims;
+  const int64_t sliceBytes = (d.nx + 2) * (d.ny + 2) * 4;
+  std::vector<double> openDelta(static_cast<size_t>(d.nz + 3), 0.0);
+  int64_t tallest = 0;
+  double total = 0;
+  for (const FacetIndexEntry& entry : index.entries) {
+    const double triangles = kTrianglesPerPairCube * static_cast<double>(entry.cubes);
+    openDelta[static_cast<size_t>(entry.firstLayer())] += triangles;
+    openDelta[static_cast<size_t>(entry.lastLayer() + 1)] -= triangles;
+    tallest = std::max(tallest, entry.lastLayer() - entry.firstLayer() + 1);
+    total += triangles;
+  }
+  double open = 0, maxOpen = 0;
+  for (double delta : openDelta) maxOpen = std::max(maxOpen, open += delta);
+  // Facets are buffered until their chunk ends: up to one chunk more.
+  plan.openFacetBytes = static_cast<int64_t>(maxOpen * kOpenTriangleBytes * (1.0 + double(chunkLayers) / 16.0));
+  plan.windowBytes = simplify ? sliceBytes * (tallest + chunkLayers + 6) : 0;
+  plan.glueBytes = static_cast<int64_t>(total * (simplify ? kGluedFraction : 1.0) * kGluedTriangleBytes);
+  plan.wholeDomainBytes = simplify ? sliceBytes * (d.nz + 2) : 0;
+  return plan;
+}
+
+}  // namespace
+
+int64_t MemoryPlan::totalBytes() const {
+  // The per-facet stage and the glue pass do not overlap.
+  return std::max(windowBytes + openFacetBytes, glueBytes + wholeDomainBytes);
+}
+
+std::string configFingerprint(const Config& config) {
+  std::istringstream toml(config.toToml());
+  std::string line, section, kept;
+  while (std::getline(toml, line)) {
+    if (!line.empty() && line.front() == '[') section = line;
+    if (section == "[resources]" || section == "[log]" || section == "[output]" || section == "[verify]") continue;
+    kept += line + '\n';
+  }
+  return fmt::format("{:016x}", fnv1a(kept));
+}
+
+RunResult runPipeline(const Config& config, const RunOptions& options, ProgressSink& progress) {
+  const auto start = Clock::now();
+  RunResult result;
+  const fs::path out = config.getString("output.folder");
+  if (out.empty()) throw ConfigError("output.folder is empty; expected a folder for the run's outputs");
+  if (config.getString("input.path").empty()) throw ConfigError("input.path is empty; expected the label volume");
+  const fs::path work = out / "work";
+  result.outputFolder = out;
+  std::error_code error;
+  fs::create_directories(out, error);
+  if (error) throw ResourceError(fmt::format("cannot create output folder {}: {}", out.string(), error.message()));
+
+  const std::string fingerprint = configFingerprint(config);
+  Manifest manifest(work / "manifest.json", fingerprint);
+  if (options.resume && manifest.exists()) {
+    manifest.load();
+    if (manifest.fingerprint() != fingerprint) {
+      throw ConfigError(fmt::format("{}: the work folder was made with another configuration (fingerprint {} vs {}); "
+                                    "run without --resume to start over",
+                                    work.string(), manifest.fingerprint(), fingerprint));
+    }
+    spdlog::info("resuming: {} unit(s) done in {}", manifest.units().size(), work.string());
+  } else {
+    fs::remove_all(work, error);
+    if (error) throw ResourceError(fmt::format("cannot clear {}: {}", work.string(), error.message()));
+  }
+  fs::create_directories(work, error);
+  if (error) throw ResourceError(fmt::format("cannot create {}: {}", work.string(), error.message()));
+  const int64_t memoryLimit = memoryLimitBytes(config);
+
+  auto checkpoint = [&, batches = int64_t{0}]() mutable {
+    ++batches;
+    if (options.pauseAfterBatches >= 0 && batches == options.pauseAfterBatches) {
+      std::ofstream(options.pauseMarker) << getpid() << '\n';
+      for (;;) std::this_thread::sleep_for(std::chrono::seconds(1));
+    }
+    if (options.stopRequested && options.stopRequested->load()) {
+      throw InterruptedError("stopped by a signal at a unit boundary; run again with --resume to continue");
+    }
+    if (options.maxSeconds > 0 && since(start) > options.maxSeconds) {
+      throw InterruptedError(fmt::format("--max-time {} s reached at a unit boundary; run again with --resume to "
+                                         "continue",
+                                         options.maxSeconds));
+    }
+  };
+  json report = {{"config_fingerprint", fingerprint}, {"stages", json::object()}};
+  auto stageReport = [&](const std::string& name, double seconds, json details) {
+    details["seconds"] = seconds;
+    details["peak_memory_bytes"] = peakResidentBytes();
+    report["stages"][name] = std::move(details);
+  };
+
+  // 1. The full label volume: interpolated when slices are missing.
+  const fs::path volumePath = work / "volume.h5";
+  bool interpolated = false;
+  {
+    auto stageStart = Clock::now();
+    auto input = openInput(config);
+    const VolumeHeader& header = input->header();
+    interpolated = !header.fullySegmented();
+    if (!manifest.done("volume")) {
+      json details = {{"input", input->source()},
+                      {"dims", {header.dims.nx, header.dims.ny, header.dims.nz}},
+                      {"known_slices", header.knownSlices.size()}};
+      if (interpolated) {
+        const InterpolateOptions interpolateOptions = interpolateOptionsFromConfig(config);
+        auto writer = openVolumeWriter(volumePath, interpolatedHeader(header));
+        const InterpolateResult interpolation = interpolate(*input, *writer, interpolateOptions, progress);
+        writer->commit();
+        details["method"] = config.getString("interpolate.method");
+        details["unknown_voxels"] = interpolation.unknownVoxels;
+        details["voxel_updates"] = interpolation.voxelUpdates;
+        details["updates_per_second"] = interpolation.updatesPerSecond;
+        spdlog::info("interpolated {} unknown voxels of {} in {:.2f} s", interpolation.unknownVoxels, input->source(),
+                     since(stageStart));
+      } else {
+        auto writer = openVolumeWriter(volumePath, header);
+        copyVolume(*input, *writer);
+        writer->commit();
+      }
+      stageReport(interpolated ? "interpolate" : "ingest", since(stageStart), details);
+      manifest.markDone("volume", details);
+      checkpoint();
+    } else {
+      report["stages"][interpolated ? "interpolate" : "ingest"] = manifest.units()["volume"];
+    }
+  }
+  auto volume = openVolumeReader(volumePath);
+  const VolumeHeader& header = volume->header();
+
+  // 2. Facet index and memory plan.
+  auto indexStart = Clock::now();
+  const FacetIndex index = buildFacetIndex(*volume, {}, progress);
+  const bool simplify = config.getBool("simplify.enabled");
+  const int64_t chunkLayers = config.getInt("simplify.chunk_layers");
+  const MemoryPlan plan = planMemory(header, index, chunkLayers, simplify);
+  stageReport("facet_index", since(indexStart),
+              {{"facets", index.entries.size()},
+               {"mixed_cubes", index.mixedCubes},
+               {"memory_plan_bytes", plan.totalBytes()},
+               {"memory_limit_bytes", memoryLimit}});
+  spdlog::info("facet index: {} facets, {} mixed cubes in {:.2f} s; planned peak {} of {} budget",
+               index.entries.size(), index.mixedCubes, index.seconds, formatBytes(plan.totalBytes()),
+               formatBytes(memoryLimit));
+  if (plan.totalBytes() > memoryLimit) {
+    throw ResourceError(fmt::format(
+        "resources.memory_limit = {} cannot work for this volume: the run needs about {} (facet window {}, open "
+        "facets {}, glued surface {}, whole-volume labels {}); raise the limit",
+        formatBytes(memoryLimit), formatBytes(plan.totalBytes()), formatBytes(plan.windowBytes),
+        formatBytes(plan.openFacetBytes), formatBytes(plan.glueBytes), formatBytes(plan.wholeDomainBytes)));
+  }
+
+  // 3. Per-facet extraction and simplification into the store.
+  SimplifyOptions simplifyOptions = simplifyOptionsFromConfig(config);
+  {
+    FacetStore store(work / "facets.lmdb");
+    if (!manifest.done("facets")) {
+      FacetStageOptions facetOptions;
+      facetOptions.chunkLayers = chunkLayers;
+      facetOptions.simplify = simplify && config.getBool("simplify.per_facet");
+      facetOptions.simplifyOptions = simplifyOptions;
+      facetOptions.checkpoint = checkpoint;
+      const FacetStageStats facetStats = runFacetStage(*volume, index, store, facetOptions, progress);
+      json details = {{"facets", facetStats.facets},
+                      {"facets_from_store", facetStats.facetsFromStore},
+                      {"batches", facetStats.batches},
+                      {"midpoint_triangles", facetStats.midpointTriangles},
+                      {"hook_triangles", facetStats.hookTriangles},
+                      {"output_triangles", facetStats.outputTriangles},
+                      {"collapses", facetStats.collapses},
+                      {"max_open_triangles", facetStats.maxOpenTriangles},
+                      {"max_window_slices", facetStats.maxWindowSlices},
+                      {"extract_seconds", facetStats.extractSeconds},
+                      {"simplify_seconds", facetStats.simplifySeconds},
+                      {"store_seconds", facetStats.storeSeconds},
+                      {"store_bytes", directoryBytes(work / "facets.lmdb")}};
+      spdlog::info("facets: {} midpoint -> {} triangles ({} hooks) in {} batches, {:.2f} s", facetStats.midpointTriangles,
+                   facetStats.outputTriangles, facetStats.hookTriangles, facetStats.batches, facetStats.seconds);
+      stageReport("facets", facetStats.seconds, details);
+      manifest.markDone("facets", details);
+    } else {
+      report["stages"]["facets"] = manifest.units()["facets"];
+    }
+
+    // 4. Glue.
+    GlueStats glueStats;
+    SurfaceMesh surface = glueFacets(store, &glueStats);
+    stageReport("glue", glueStats.seconds,
+                {{"facets", glueStats.facets},
+                 {"triangles", glueStats.triangles},
+                 {"vertices", glueStats.vertices},
+                 {"shared_vertices", glueStats.sharedVertices}});
+    result.midpointTriangles = report["stages"]["facets"].value("midpoint_triangles", int64_t{0});
+
+    // 5. Whole-surface simplification (triple lines included).
+    if (simplify) {
+      auto simplifyStart = Clock::now();
+      DomainLabels domain = DomainLabels::fromVolume(*volume);
+      const SimplifyResult simplified = simplifySurface(surface, domain, simplifyOptions, progress);
+      const SimplifyStats& s = simplified.stats;
+      stageReport("simplify", since(simplifyStart),
+                  {{"input_triangles", s.inputTriangles},
+                   {"output_triangles", s.outputTriangles},
+                   {"input_inner_triangles", s.inputInnerTriangles},
+                   {"output_inner_triangles", s.outputInnerTriangles},
+                   {"collapses", s.collapsesAccepted},
+                   {"collapses_per_second", s.collapsesPerSecond()},
+                   {"min_angle_degrees", s.quality.minAngleDegrees}});
+      spdlog::info("whole surface: {} -> {} triangles in {:.2f} s", s.inputTriangles, s.outputTriangles,
+                   since(simplifyStart));
+    }
+    surface.vertexIds.clear();
+    result.outputTriangles = static_cast<int64_t>(surface.triangles.size());
+
+    // 6. Outputs, each written atomically.
+    auto outputStart = Clock::now();
+    json outputs = json::object();
+    auto recordOutput = [&](const fs::path& path) {
+      outputs[path.filename().string()] = static_cast<int64_t>(fs::file_size(path));
+    };
+    if (config.getBool("output.ply")) {
+      PlyWriteOptions plyOptions;
+      plyOptions.precision = PlyVertexPrecision::kDouble;
+      writePlyMesh(out / "surface.ply", surface, plyOptions);
+      recordOutput(out / "surface.ply");
+    }
+    if (config.getBool("output.draco")) {
+      writeDracoMesh(out / "surface.drc", surface, DracoWriteOptions{});
+      recordOutput(out / "surface.drc");
+    }
+    if (config.getBool("output.dream3d")) {
+      writeDream3dSurfaceMesh(out / "surface.dream3d", surface, Dream3dMeshWriteOptions{});
+      recordOutput(out / "surface.dream3d");
+      recordOutput(out / "surface.xdmf");
+    }
+    if (interpolated && config.getBool("output.interpolated")) {
+      fs::copy_file(volumePath, out / "interpolated.h5.tmp", fs::copy_options::overwrite_existing, error);
+      if (!error) fs::rename(out / "interpolated.h5.tmp", out / "interpolated.h5", error);
+      if (error) throw ResourceError(fmt::format("cannot write {}: {}", (out / "interpolated.h5").string(), error.message()));
+      recordOutput(out / "interpolated.h5");
+    }
+    config.write(out / "config.toml");
+    stageReport("outputs", since(outputStart), {{"files", outputs}});
+
+    // 7. Verification.
+    if (config.getBool("verify.enabled")) {
+      auto verifyStart = Clock::now();
+      const VerifyReport verifyReport = verifyMesh(*volume, surface, VerifyOptions{}, progress);
+      writeVerifyReportJson(out / "verify.json", verifyReport);
+      result.verified = true;
+      result.verifyPassed = verifyReport.passed();
+      stageReport("verify", since(verifyStart),
+                  {{"passed", result.verifyPassed},
+                   {"violations", verifyReport.separation.violations},
+                   {"intersecting_pairs", verifyReport.mesh.intersections.intersectingPairs},
+                   {"failures", verifyReport.failures()}});
+      spdlog::info("verify: {} ({} violations, {} intersecting pairs) in {:.2f} s",
+                   result.verifyPassed ? "PASS" : "FAIL", verifyReport.separation.violations,
+                   verifyReport.mesh.intersections.intersectingPairs, since(verifyStart));
+    }
+  }
+  result.seconds = since(start);
+  report["seconds"] = result.seconds;
+  report["peak_memory_bytes"] = peakResidentBytes();
+  report["memory_limit_bytes"] = memoryLimit;
+  report["voxels"] = header.dims.voxels();
+  report["midpoint_triangles"] = result.midpointTriangles;
+  report["output_triangles"] = result.outputTriangles;
+  writeJsonAtomically(out / "report.json", report);
+  return result;
+}
+
+}  // namespace grainmesh

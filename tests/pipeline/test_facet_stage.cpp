@@ -1,0 +1,135 @@
+#include "grainmesh/pipeline/facet_stage.hpp"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <map>
+#include <set>
+
+#include "grainmesh/extract/midpoint_surface.hpp"
+#include "grainmesh/io/memory_volume.hpp"
+#include "grainmesh/volume/synth.hpp"
+#include "grainmesh/errors.hpp"
+#include "test_support.hpp"
+
+namespace grainmesh {
+namespace {
+
+MemoryVolume voronoi(Dims dims, int64_t grains, uint64_t seed) {
+  SynthOptions options;
+  options.dims = dims;
+  options.grains = grains;
+  options.seed = seed;
+  options.optical = false;
+  MemoryVolume volume(synthHeader(options));
+  synthesize(options, volume, nullptr);
+  return volume;
+}
+
+// Triangles as sorted triples of vertex ids with labels: a numbering-free key.
+std::multiset<std::array<uint64_t, 5>> triangleKeys(const SurfaceMesh& mesh) {
+  std::multiset<std::array<uint64_t, 5>> keys;
+  for (size_t t = 0; t < mesh.triangles.size(); ++t) {
+    std::array<uint64_t, 3> ids{};
+    for (int c = 0; c < 3; ++c) ids[c] = mesh.vertexIds[mesh.triangles[t][c]];
+    // Rotate so the smallest id comes first (keeps the winding).
+    const auto smallest = std::min_element(ids.begin(), ids.end()) - ids.begin();
+    std::rotate(ids.begin(), ids.begin() + smallest, ids.end());
+    keys.insert({ids[0], ids[1], ids[2], static_cast<uint64_t>(static_cast<uint32_t>(mesh.triangleLabels[t][0])),
+                 static_cast<uint64_t>(static_cast<uint32_t>(mesh.triangleLabels[t][1]))});
+  }
+  return keys;
+}
+
+TEST(FacetStage, WithoutSimplificationGlueGivesExactlyTheMidpointSurface) {
+  MemoryVolume volume = voronoi({20, 18, 13}, 10, 4);
+  const FacetIndex index = buildFacetIndex(volume);
+  testing::ScratchDir scratch;
+  FacetStore store(scratch / "store");
+  FacetStageOptions options;
+  options.chunkLayers = 3;
+  options.simplify = false;
+  const FacetStageStats stats = runFacetStage(volume, index, store, options);
+  EXPECT_EQ(stats.facets, static_cast<int64_t>(index.entries.size()));
+  EXPECT_EQ(store.size(), stats.facets);
+  EXPECT_GT(stats.batches, 1);
+  GlueStats glueStats;
+  const SurfaceMesh glued = glueFacets(store, &glueStats);
+  const ExtractResult whole = extractMidpointSurface(volume);
+  EXPECT_EQ(glued.triangles.size(), whole.mesh.triangles.size());
+  EXPECT_EQ(glued.vertices.size(), whole.mesh.vertices.size());
+  EXPECT_EQ(triangleKeys(glued), triangleKeys(whole.mesh));
+  EXPECT_EQ(stats.midpointTriangles, static_cast<int64_t>(whole.mesh.triangles.size()));
+  // Hooks are the triangles with a triple-line vertex.
+  int64_t hooks = 0;
+  for (const auto& tri : whole.mesh.triangles) {
+    bool hook = false;
+    for (int32_t v : tri) hook |= isTripleLineVertex(volume.header(), whole.mesh.vertexIds[v]);
+    hooks += hook;
+  }
+  EXPECT_EQ(stats.hookTriangles, hooks);
+  EXPECT_GT(hooks, 0);
+}
+
+TEST(FacetStage, SimplifiedFacetsKeepTheirHooksAndShrink) {
+  MemoryVolume volume = voronoi({20, 18, 13}, 10, 4);
+  const FacetIndex index = buildFacetIndex(volume);
+  testing::ScratchDir scratch;
+  FacetStore store(scratch / "store");
+  FacetStageOptions options;
+  options.chunkLayers = 4;
+  const FacetStageStats stats = runFacetStage(volume, index, store, options);
+  EXPECT_LT(stats.outputTriangles, stats.midpointTriangles / 2);
+  EXPECT_GT(stats.collapses, 0);
+  // Every hook of the midpoint surface is still there, unchanged (glue needs
+  // the triple-line vertices of all facets to agree).
+  const ExtractResult whole = extractMidpointSurface(volume);
+  std::map<uint64_t, Vec3> tripleVertices;
+  for (size_t v = 0; v < whole.mesh.vertices.size(); ++v) {
+    if (isTripleLineVertex(volume.header(), whole.mesh.vertexIds[v])) {
+      tripleVertices[whole.mesh.vertexIds[v]] = whole.mesh.vertices[v];
+    }
+  }
+  GlueStats glueStats;
+  const SurfaceMesh glued = glueFacets(store, &glueStats);
+  size_t found = 0;
+  for (size_t v = 0; v < glued.vertices.size(); ++v) {
+    const auto it = tripleVertices.find(glued.vertexIds[v]);
+    if (it == tripleVertices.end()) continue;
+    ++found;
+    EXPECT_EQ(glued.vertices[v], it->second);
+  }
+  EXPECT_EQ(found, tripleVertices.size());
+  EXPECT_GT(glueStats.sharedVertices, 0);
+}
+
+TEST(FacetStage, StoredFacetsAreSkippedOnAResumedRun) {
+  MemoryVolume volume = voronoi({16, 16, 30}, 40, 9);
+  const FacetIndex index = buildFacetIndex(volume);
+  testing::ScratchDir scratch;
+  FacetStageOptions options;
+  options.chunkLayers = 2;
+  options.simplify = false;
+  // Stop after the second batch, as a crash would.
+  int batches = 0;
+  options.checkpoint = [&] {
+    if (++batches == 2) throw InterruptedError("stop");
+  };
+  {
+    FacetStore store(scratch / "store");
+    EXPECT_THROW(runFacetStage(volume, index, store, options), InterruptedError);
+  }
+  FacetStore store(scratch / "store");
+  const int64_t storedBefore = store.size();
+  EXPECT_GT(storedBefore, 0);
+  EXPECT_LT(storedBefore, static_cast<int64_t>(index.entries.size()));
+  options.checkpoint = nullptr;
+  const FacetStageStats stats = runFacetStage(volume, index, store, options);
+  EXPECT_EQ(stats.facetsFromStore, storedBefore);
+  EXPECT_EQ(store.size(), static_cast<int64_t>(index.entries.size()));
+  const SurfaceMesh glued = glueFacets(store);
+  EXPECT_EQ(triangleKeys(glued), triangleKeys(extractMidpointSurface(volume).mesh));
+}
+
+}  // namespace
+}  // namespace grainmesh

@@ -1,0 +1,85 @@
+#include "grainmesh/pipeline/facet_store.hpp"
+
+#include <gtest/gtest.h>
+
+#include <fstream>
+
+#include "grainmesh/errors.hpp"
+#include "test_support.hpp"
+
+namespace grainmesh {
+namespace {
+
+FacetRecord sampleRecord(int32_t label, int triangles) {
+  FacetRecord record;
+  for (int t = 0; t < triangles; ++t) {
+    for (int c = 0; c < 3; ++c) {
+      record.mesh.vertices.push_back({0.5 * t, 0.25 * c, 1.0 / 3.0 + label});
+      record.mesh.vertexIds.push_back(static_cast<uint64_t>(1000 * label + 3 * t + c));
+    }
+    record.mesh.triangles.push_back({3 * t, 3 * t + 1, 3 * t + 2});
+    record.mesh.triangleLabels.push_back({label, label + 1});
+    record.hookFlags.push_back(static_cast<uint8_t>(t % 2));
+  }
+  record.inputTriangles = 10 * triangles;
+  return record;
+}
+
+void expectSame(const FacetRecord& a, const FacetRecord& b) {
+  EXPECT_EQ(a.mesh.vertices, b.mesh.vertices);  // bit-exact doubles
+  EXPECT_EQ(a.mesh.vertexIds, b.mesh.vertexIds);
+  EXPECT_EQ(a.mesh.triangles, b.mesh.triangles);
+  EXPECT_EQ(a.mesh.triangleLabels, b.mesh.triangleLabels);
+  EXPECT_EQ(a.hookFlags, b.hookFlags);
+  EXPECT_EQ(a.inputTriangles, b.inputTriangles);
+}
+
+TEST(FacetStore, RecordsRoundTripAcrossReopening) {
+  testing::ScratchDir scratch;
+  const FacetRecord r3 = sampleRecord(3, 4), r1 = sampleRecord(1, 2), empty = sampleRecord(7, 0);
+  {
+    FacetStore store(scratch / "store");
+    std::vector<std::pair<int64_t, const FacetRecord*>> batch = {{3, &r3}, {1, &r1}, {300, &empty}};
+    store.putBatch(batch);
+    store.putMeta("fingerprint", "abc");
+  }
+  FacetStore store(scratch / "store");
+  EXPECT_EQ(store.size(), 3);
+  EXPECT_EQ(store.ids(), (std::vector<int64_t>{1, 3, 300}));  // numeric order, not text order
+  EXPECT_TRUE(store.contains(3));
+  EXPECT_FALSE(store.contains(2));
+  expectSame(*store.get(3), r3);
+  expectSame(*store.get(300), empty);
+  EXPECT_FALSE(store.get(2).has_value());
+  std::vector<int64_t> visited;
+  store.forEach([&](int64_t id, const FacetRecord& record) {
+    visited.push_back(id);
+    if (id == 1) expectSame(record, r1);
+  });
+  EXPECT_EQ(visited, (std::vector<int64_t>{1, 3, 300}));
+  EXPECT_EQ(store.getMeta("fingerprint"), "abc");
+  EXPECT_FALSE(store.getMeta("other").has_value());
+}
+
+TEST(FacetStore, CorruptRecordsAreInputErrors) {
+  std::vector<uint8_t> bytes = encodeFacetRecord(sampleRecord(2, 3));
+  EXPECT_NO_THROW(decodeFacetRecord(bytes));
+  std::vector<uint8_t> truncated(bytes.begin(), bytes.end() - 5);
+  EXPECT_THROW(decodeFacetRecord(truncated), InputError);
+  std::vector<uint8_t> badMagic = bytes;
+  badMagic[0] ^= 0xff;
+  EXPECT_THROW(decodeFacetRecord(badMagic), InputError);
+  std::vector<uint8_t> trailing = bytes;
+  trailing.push_back(0);
+  EXPECT_THROW(decodeFacetRecord(trailing), InputError);
+}
+
+TEST(FacetStore, UnusableFolderIsAResourceError) {
+  testing::ScratchDir scratch;
+  // A regular file where the store's folder should be.
+  { std::ofstream(scratch / "file") << "x"; }
+  EXPECT_THROW(FacetStore(scratch / "file"), ResourceError);
+}
+
+}  // namespace
+}  // namespace grainmesh
