@@ -16,17 +16,7 @@ echo "== info"
 $gm info "$out/voronoi.sparse.h5"
 echo "== ingest into a sparse VDB"
 $gm ingest "$out/voronoi.sparse.h5" -o "$out/voronoi.sparse.vdb"
-if $gm interpolate --help >/dev/null 2>&1; then
-  echo "== interpolate (Potts, with the grey guide)"
-  $gm interpolate "$out/voronoi.sparse.h5" -o "$out/voronoi.interpolated.h5"
-fi
-if $gm extract --help >/dev/null 2>&1; then
-  echo "== extract the midpoint surface"
-  $gm extract "$out/voronoi.interpolated.h5" -o "$out/voronoi.midpoint.ply"
-fi
-if $gm verify --help >/dev/null 2>&1; then
-  echo "== verify"
-  $gm verify "$out/voronoi.interpolated.h5" "$out/voronoi.midpoint.ply"
-fi
+echo "== run the whole pipeline (config/demo.toml): interpolate, per-facet extract + simplify, glue, simplify, verify"
+$gm run config/demo.toml --set "input.path=\"$out/voronoi.sparse.h5\"" --set "output.folder=\"$out/run\""
 echo "demo outputs in $out/:"
-ls -la "$out"
+ls -la "$out" "$out/run"

@@ -44,7 +44,7 @@ const std::vector<ConfigKey>& Config::schema() {
       key("output", "ply", T::kBool, "true", "Write surface.ply (binary, double vertices)."),
       key("output", "draco", T::kBool, "true", "Write surface.drc (Draco-compressed, labels as an attribute)."),
       key("output", "dream3d", T::kBool, "true", "Write surface.dream3d (DREAM.3D triangle geometry) and surface.xdmf."),
-      key("output", "midpoint_ply", T::kBool, "false", "Also write the unsimplified midpoint surface as midpoint.ply."),
+      key("output", "glued_ply", T::kBool, "false", "Also write the glued per-facet surface, before the whole-surface pass, as glued.ply."),
       key("output", "interpolated", T::kBool, "true", "Keep the interpolated label volume as interpolated.h5."),
 
       key("interpolate", "method", T::kString, "\"potts\"", "Boundary interpolation method.",

@@ -148,6 +148,8 @@ FacetStageStats runFacetStage(VolumeReader& volume, const FacetIndex& index, Fac
           for (size_t t = 0; t < facet.hookFlags.size(); ++t) {
             if (facet.hookFlags[t]) simplifyOptions.lockedTriangles.push_back(static_cast<int32_t>(t));
           }
+          // Alone, a facet cannot see its neighbours: keep it in its own tetrahedra.
+          simplifyOptions.confineToLabels = index.entries[batch[i]].labels;
           simplifyOptions.slabCells = 0;  // facets run in parallel; each one serially
           simplifyOptions.timeTests = false;
           const SimplifyResult result = simplifySurface(facet.mesh, *domain, simplifyOptions);

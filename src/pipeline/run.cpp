@@ -310,6 +310,11 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
                  {"vertices", glueStats.vertices},
                  {"shared_vertices", glueStats.sharedVertices}});
     result.midpointTriangles = report["stages"]["facets"].value("midpoint_triangles", int64_t{0});
+    if (config.getBool("output.glued_ply")) {
+      PlyWriteOptions plyOptions;
+      plyOptions.precision = PlyVertexPrecision::kDouble;
+      writePlyMesh(out / "glued.ply", surface, plyOptions);
+    }
 
     // 5. Whole-surface simplification (triple lines included).
     if (simplify) {

@@ -7,6 +7,8 @@
 //  - simplifySurface: builds the shared state and runs the phases.
 #include "grainmesh/simplify/simplify.hpp"
 
+#include "grainmesh/simplify/confine.hpp"
+
 #include <fmt/format.h>
 #include <tbb/parallel_for.h>
 
@@ -563,6 +565,11 @@ SimplifyTest Worker::test(const Modification& m) {
       const auto& tri = m.corners[i];
       if (triangleMeetsInteriorElement(domain, newPosition(m, tri[0]), newPosition(m, tri[1]), newPosition(m, tri[2]),
                                        collision)) {
+        return true;
+      }
+      if (s_.options.confineToLabels &&
+          triangleMeetsForeignTetrahedron(domain, newPosition(m, tri[0]), newPosition(m, tri[1]),
+                                          newPosition(m, tri[2]), *s_.options.confineToLabels)) {
         return true;
       }
     }

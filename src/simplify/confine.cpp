@@ -1,0 +1,83 @@
+#include "grainmesh/simplify/confine.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "grainmesh/extract/tet_domain.hpp"
+#include "grainmesh/mesh/predicates.hpp"
+
+namespace grainmesh {
+
+namespace {
+
+bool meetsTetrahedron(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3 (&t)[4]) {
+  for (const Vec3* p : {&a, &b, &c}) {
+    if (locatePointInTetrahedron(*p, t[0], t[1], t[2], t[3]) != TetrahedronLocation::kOutside) return true;
+  }
+  static constexpr int kFaces[4][3] = {{1, 2, 3}, {0, 2, 3}, {0, 1, 3}, {0, 1, 2}};
+  for (const auto& f : kFaces) {
+    if (trianglesIntersect(a, b, c, t[f[0]], t[f[1]], t[f[2]])) return true;
+  }
+  return false;
+}
+
+}  // namespace
+
+bool triangleMeetsForeignTetrahedron(const DomainLabels& domain, const Vec3& a, const Vec3& b, const Vec3& c,
+                                     const std::array<int32_t, 2>& allowed) {
+  const VolumeHeader& header = domain.header();
+  std::array<int64_t, 3> first{}, last{};
+  Vec3 lo{}, hi{};
+  for (int axis = 0; axis < 3; ++axis) {
+    lo[axis] = std::min({a[axis], b[axis], c[axis]});
+    hi[axis] = std::max({a[axis], b[axis], c[axis]});
+    // Cube k spans [k, k + 1] in index units; widen by a margin so rounding
+    // can only add cubes (conservative).
+    const double low = (lo[axis] - header.origin[axis]) / header.spacing[axis];
+    const double high = (hi[axis] - header.origin[axis]) / header.spacing[axis];
+    first[axis] = static_cast<int64_t>(std::floor(low - 1e-6));
+    last[axis] = static_cast<int64_t>(std::floor(high + 1e-6));
+    const int64_t begin = domain.cubeBegin()[axis], end = domain.cubeEnd()[axis];
+    if (first[axis] < begin || last[axis] > end - 1) return true;
+  }
+  for (int64_t z = first[2]; z <= last[2]; ++z) {
+    for (int64_t y = first[1]; y <= last[1]; ++y) {
+      for (int64_t x = first[0]; x <= last[0]; ++x) {
+        int32_t labels[8];
+        bool foreign = false;
+        for (int k = 0; k < 8; ++k) {
+          const auto o = cubeCornerOffset(k);
+          labels[k] = domain.label(x + o[0], y + o[1], z + o[2]);
+          foreign |= labels[k] != allowed[0] && labels[k] != allowed[1];
+        }
+        if (!foreign) continue;
+        for (const auto& tet : cubeTetrahedra(cubeParity(x, y, z))) {
+          bool tetForeign = false;
+          for (int corner : tet) tetForeign |= labels[corner] != allowed[0] && labels[corner] != allowed[1];
+          if (!tetForeign) continue;
+          Vec3 points[4];
+          bool separated = false;
+          for (int i = 0; i < 4; ++i) {
+            const auto o = cubeCornerOffset(tet[i]);
+            points[i] = domain.vertexPosition(x + o[0], y + o[1], z + o[2]);
+          }
+          // Bounding boxes apart on an axis: certainly disjoint (the corner
+          // coordinates are exact grid values, the comparison exact).
+          for (int axis = 0; axis < 3 && !separated; ++axis) {
+            double tlo = points[0][axis], thi = points[0][axis];
+            for (int i = 1; i < 4; ++i) {
+              tlo = std::min(tlo, points[i][axis]);
+              thi = std::max(thi, points[i][axis]);
+            }
+            separated = thi < lo[axis] || tlo > hi[axis];
+          }
+          if (separated) continue;
+          if (meetsTetrahedron(a, b, c, points)) return true;
+        }
+      }
+    }
+  }
+  return false;
+}
+
+}  // namespace grainmesh
