@@ -311,9 +311,13 @@ DecodedMesh decode(const std::string& bytes, const std::string& source) {
     const draco::Mesh::Face& face = draco->face(draco::FaceIndex(f));
     std::array<LabelPair, 3> corner{};
     for (int k = 0; k < 3; ++k) {
+      if (face[k].value() >= draco->num_points()) {
+        throw InputError(fmt::format("{}: face {} refers to a missing point", source, f));
+      }
       const draco::AttributeValueIndex value = positions->mapped_index(face[k]);
-      if (value.value() >= positions->size()) {
-        throw InputError(fmt::format("{}: face {} refers to a missing position", source, f));
+      const draco::AttributeValueIndex labelValue = labels->mapped_index(face[k]);
+      if (value.value() >= positions->size() || labelValue.value() >= labels->size()) {
+        throw InputError(fmt::format("{}: face {} refers to a missing position or label value", source, f));
       }
       int32_t& vertex = valueVertex[value.value()];
       if (vertex < 0) {
@@ -329,7 +333,7 @@ DecodedMesh decode(const std::string& bytes, const std::string& source) {
         vertex = it->second;
       }
       mesh.triangles[f][k] = vertex;
-      if (!labels->ConvertValue<int32_t>(labels->mapped_index(face[k]), 2, corner[k].data())) {
+      if (!labels->ConvertValue<int32_t>(labelValue, 2, corner[k].data())) {
         throw InputError(fmt::format("{}: cannot read the labels of face {}", source, f));
       }
     }

@@ -4,12 +4,12 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
+#include <cstdlib>
 #include <fstream>
 #include <map>
 #include <set>
 #include <string>
-#include <unordered_map>
+#include <tuple>
 
 #include "grainmesh/errors.hpp"
 #include "grainmesh/extract/midpoint_surface.hpp"

@@ -4,6 +4,7 @@
 #include <hdf5.h>
 
 #include <algorithm>
+#include <cstdlib>
 #include <cstring>
 #include <fstream>
 #include <regex>
@@ -196,8 +197,8 @@ TEST(Dream3dMesh, FileHasDream3dLayoutAndAttributes) {
   EXPECT_EQ(file.numberAttribute("/DataContainers/Surface/VertexData", "AttributeMatrixType"),
             std::vector<uint64_t>{0});
   EXPECT_EQ(file.numberAttribute("/DataContainers/Surface/VertexData", "TupleDimensions"), std::vector<uint64_t>{5});
-  // Vertices 0, 1, 2 are on the triple lines of the shared face's edges; they
-  // end nowhere (each edge of face 012 is a loop piece), so no quad points.
+  // The shared face's three edges carry three triangles each and form one
+  // closed boundary loop through vertices 0, 1, 2: triple lines, no quad points.
   const auto nodeTypes = file.read<int8_t>("/DataContainers/Surface/VertexData/NodeType", H5T_NATIVE_INT8);
   EXPECT_EQ(nodeTypes, dream3dNodeTypes(mesh));
   EXPECT_EQ(nodeTypes, (std::vector<int8_t>{3, 3, 3, 2, 2}));
