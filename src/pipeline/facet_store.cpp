@@ -48,6 +48,7 @@ class Reader {
   template <typename T>
   void read(T* data, size_t count) {
     const size_t size = count * sizeof(T);
+    if (size == 0) return;  // memcpy with a null pointer is undefined even for 0 bytes
     if (size > bytes_.size() - offset_) throw InputError("facet store: truncated facet record");
     std::memcpy(data, bytes_.data() + offset_, size);
     offset_ += size;
@@ -95,10 +96,11 @@ std::vector<uint8_t> encodeFacetRecord(const FacetRecord& record) {
   const int64_t input = record.inputTriangles;
   append(out, &input, 1);
   append(out, mesh.vertexIds.data(), vertices);
-  append(out, mesh.vertices.data()->data(), vertices * 3);
+  // reinterpret_cast, not data()->data(): the vectors may be empty.
+  append(out, reinterpret_cast<const double*>(mesh.vertices.data()), vertices * 3);
   if (triangles) {
-    append(out, mesh.triangles.data()->data(), triangles * 3);
-    append(out, mesh.triangleLabels.data()->data(), triangles * 2);
+    append(out, reinterpret_cast<const int32_t*>(mesh.triangles.data()), triangles * 3);
+    append(out, reinterpret_cast<const int32_t*>(mesh.triangleLabels.data()), triangles * 2);
     append(out, record.hookFlags.data(), triangles);
   }
   return out;
@@ -119,10 +121,10 @@ FacetRecord decodeFacetRecord(std::span<const uint8_t> bytes) {
   mesh.triangleLabels.resize(triangles);
   record.hookFlags.resize(triangles);
   reader.read(mesh.vertexIds.data(), vertices);
-  reader.read(mesh.vertices.data()->data(), vertices * 3);
+  reader.read(reinterpret_cast<double*>(mesh.vertices.data()), vertices * 3);
   if (triangles) {
-    reader.read(mesh.triangles.data()->data(), triangles * 3);
-    reader.read(mesh.triangleLabels.data()->data(), triangles * 2);
+    reader.read(reinterpret_cast<int32_t*>(mesh.triangles.data()), triangles * 3);
+    reader.read(reinterpret_cast<int32_t*>(mesh.triangleLabels.data()), triangles * 2);
     reader.read(record.hookFlags.data(), triangles);
   }
   if (!reader.atEnd()) throw InputError("facet store: trailing bytes in a facet record");
