@@ -44,23 +44,14 @@ struct SimplifyOptions {
   // Bilaplacian smoothing of the neighbours of every merged vertex (and of
   // the merged vertex itself).
   bool smoothing = true;
-  // Smooth the merged vertex's neighbours too (the paper), not just it. Off by
-  // default: about four times fewer smoothing moves (each costs as much as a
-  // collapse test) for a few percent more triangles on grain meshes, and
-  // fewer triangles on the sphere figure (216 inner vs 244).
-  bool smoothNeighbours = false;
+  // Smooth the merged vertex's neighbours too (the paper), not just it.
+  bool smoothNeighbours = true;
   // A smoothing move that fails is retried once at half the step (off: it
   // costs tests and gains nothing measurable).
   bool halfStepRetry = false;
   // Moves shorter than this fraction of the vertex's mean edge length are
   // not worth their tests and are skipped.
-  double minSmoothingStep = 0.3;
-  // After a collapse, re-queue the edges around the merged vertex's
-  // neighbours too, not only its own (always on with smoothNeighbours).
-  bool requeueRing = false;
-  // When the queue runs dry, re-queue every remaining edge and run again, up
-  // to this many times while that still removes triangles.
-  int finalSweeps = 2;
+  double minSmoothingStep = 0.15;
   // When the paper's placement fails the tests, also try the edge midpoint
   // and both ends (manifold edges with both ends free, curve edges likewise).
   bool fallbackPlacements = true;
@@ -129,7 +120,6 @@ struct SimplifyStats {
   std::array<double, static_cast<int>(SimplifyTest::kCount)> testSeconds{};
   CollisionCounters collision;
   int phases = 0;
-  int sweeps = 0;  // final sweeps run
   int64_t serialCollapses = 0;  // accepted in the final serial pass
   TriangleQuality quality;
   double seconds = 0;
