@@ -595,7 +595,6 @@ struct CandidateMarks {
   }
 };
 
-std::atomic<int64_t> dbgExact{0};
 // The changed triangle and B meet beyond their shared vertices/edge: filters
 // first (A's planes, then B's plane), the exact predicates if undecided.
 bool Worker::collides(const ChangedTriangle& a, const std::array<int32_t, 3>& ia, const std::array<int32_t, 3>& ib,
@@ -606,13 +605,10 @@ bool Worker::collides(const ChangedTriangle& a, const std::array<int32_t, 3>& ia
   const TriangleFilter b(*pb[0], *pb[1], *pb[2]);
   const Sharing reverse{sharing.count, sharing.maskA, sharing.maskB};
   if (separatedBy(b, reverse, a.p)) return false;
-  ++dbgExact;
   return trianglesCollide(ia, a.p, ib, pb);
 }
 
-std::atomic<int64_t> dbgCalls{0}, dbgRaw{0}, dbgUnique{0}, dbgBox{0}, dbgStarPairs{0}, dbgCandPairs{0};
 bool Worker::selfIntersects(const Modification& m) {
-  ++dbgCalls;
   changedGeometry_.clear();
   Vec3 unionLo{}, unionHi{};
   for (size_t i = 0; i < m.triangles.size(); ++i) {
@@ -644,7 +640,6 @@ bool Worker::selfIntersects(const Modification& m) {
       Vec3 lo, hi;
       boxOf(*q[0], *q[1], *q[2], lo, hi);
       if (!boxesOverlap(c.lo, c.hi, lo, hi)) continue;
-      ++dbgStarPairs;
       if (collides(c, m.corners[c.index], other, q)) return true;
     }
   }
@@ -653,7 +648,6 @@ bool Worker::selfIntersects(const Modification& m) {
   const uint32_t epoch = marks.next(static_cast<size_t>(mesh_.triangleSlots()));
   candidates_.clear();
   s_.index.query(unionLo, unionHi, candidates_);
-  dbgRaw += candidates_.size();
   for (int32_t t : candidates_) {
     uint32_t& mark = marks.marks[static_cast<size_t>(t)];
     if (mark == epoch) continue;
@@ -664,11 +658,9 @@ bool Worker::selfIntersects(const Modification& m) {
                                        &mesh_.position(other[2])};
     Vec3 lo, hi;
     boxOf(*q[0], *q[1], *q[2], lo, hi);
-    ++dbgUnique;
     if (!boxesOverlap(unionLo, unionHi, lo, hi)) continue;
-    ++dbgBox;
     for (const ChangedTriangle& c : changedGeometry_) {
-      if (boxesOverlap(c.lo, c.hi, lo, hi) && ++dbgCandPairs && collides(c, m.corners[c.index], other, q)) return true;
+      if (boxesOverlap(c.lo, c.hi, lo, hi) && collides(c, m.corners[c.index], other, q)) return true;
     }
   }
   return false;
@@ -1164,7 +1156,6 @@ SimplifyResult simplifySurface(SurfaceMesh& surface, const DomainLabels& domain,
   }
   runPhase(0, 0, 0);
   progress.end();
-  fprintf(stderr, "selfint calls %ld raw %ld unique %ld box %ld starpairs %ld candpairs %ld exact %ld\n", (long)dbgCalls.load(), (long)dbgRaw.load(), (long)dbgUnique.load(), (long)dbgBox.load(), (long)dbgStarPairs.load(), (long)dbgCandPairs.load(), (long)dbgExact.load());
 
   surface = compactInInputOrder(mesh, order, inputIds, result.vertexMap);
   stats.collision = counters;
