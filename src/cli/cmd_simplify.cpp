@@ -27,9 +27,9 @@ struct SimplifyArguments {
   int64_t target = 0;
   double indexCell = 1.0;
   int slabCells = 12;
-  bool keptOnly = false;
+  bool smoothNeighbours = SimplifyOptions{}.smoothNeighbours;
   bool halfStep = false;
-  double minStep = 0.15;
+  double minStep = SimplifyOptions{}.minSmoothingStep;
 };
 
 double secondsSince(std::chrono::steady_clock::time_point start) {
@@ -88,7 +88,7 @@ void run(const SimplifyArguments& arguments, const GlobalOptions& global) {
   options.fallbackPlacements = !arguments.noFallbacks;
   options.targetTriangles = arguments.target;
   options.indexCellVoxels = arguments.indexCell;
-  options.smoothNeighbours = !arguments.keptOnly;
+  options.smoothNeighbours = arguments.smoothNeighbours;
   options.halfStepRetry = arguments.halfStep;
   options.minSmoothingStep = arguments.minStep;
   options.slabCells = arguments.serial ? 0 : arguments.slabCells;
@@ -120,7 +120,8 @@ void setup(CLI::App& app, GlobalOptions& global) {
       ->check(CLI::PositiveNumber);
   command->add_option("--slab-cells", arguments->slabCells, "Slab width in index cells for parallel phases (tuning)")
       ->check(CLI::PositiveNumber);
-  command->add_flag("--smooth-merged-only", arguments->keptOnly, "Smooth only the merged vertex, not its neighbours");
+  command->add_flag("--smooth-neighbours", arguments->smoothNeighbours,
+                    "Also smooth the merged vertex's neighbours (the paper; default: the merged vertex only)");
   command->add_flag("--half-step", arguments->halfStep, "Retry a refused smoothing move at half the step");
   command->add_option("--min-step", arguments->minStep,
                       "Skip smoothing moves shorter than this fraction of the mean edge length")

@@ -26,6 +26,7 @@ InterpolateOptions interpolateOptionsFromConfig(const Config& config) {
 SimplifyOptions simplifyOptionsFromConfig(const Config& config) {
   SimplifyOptions options;
   options.smoothing = config.getBool("simplify.smoothing");
+  options.smoothNeighbours = config.getBool("simplify.smooth_neighbours");
   options.fallbackPlacements = config.getBool("simplify.fallback_placements");
   options.minSmoothingStep = config.getFloat("simplify.min_smoothing_step");
   return options;

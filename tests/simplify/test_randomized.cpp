@@ -57,6 +57,9 @@ TEST(SimplifyRandomized, BatchesOfCollapsesNeverBreakTheSeparation) {
       SimplifyOptions options;
       options.targetTriangles = std::max<int64_t>(1, static_cast<int64_t>(mesh.triangles.size()) * 3 / 4);
       options.fallbackPlacements = batch % 2 == 0;
+      // Both smoothing variants: the merged vertex only (default) and its
+      // neighbours too (the paper), which moves many more vertices.
+      options.smoothNeighbours = batch % 3 == 1;
       const SimplifyResult result = simplifySurface(mesh, domain, options);
       totalCollapses += result.stats.collapsesAccepted;
       totalMoves += result.stats.movesAccepted;

@@ -44,14 +44,17 @@ struct SimplifyOptions {
   // Bilaplacian smoothing of the neighbours of every merged vertex (and of
   // the merged vertex itself).
   bool smoothing = true;
-  // Smooth the merged vertex's neighbours too (the paper), not just it.
-  bool smoothNeighbours = true;
+  // Smooth the merged vertex's neighbours too (the paper), not just it. Off by
+  // default: with minSmoothingStep 0.3 it gives 216 instead of 244 inner
+  // triangles on the paper's sphere (Fig. 7: 242) and 280 instead of 284 on
+  // sphere-boxes, in about half the time (docs/benchmarks.md).
+  bool smoothNeighbours = false;
   // A smoothing move that fails is retried once at half the step (off: it
   // costs tests and gains nothing measurable).
   bool halfStepRetry = false;
   // Moves shorter than this fraction of the vertex's mean edge length are
   // not worth their tests and are skipped.
-  double minSmoothingStep = 0.15;
+  double minSmoothingStep = 0.3;
   // When the paper's placement fails the tests, also try the edge midpoint
   // and both ends (manifold edges with both ends free, curve edges likewise).
   bool fallbackPlacements = true;
