@@ -107,13 +107,15 @@ int64_t directoryBytes(const fs::path& folder) {
   return bytes;
 }
 
-// Triangles per domain cube of a label pair in the midpoint surface,
-// measured on Voronoi grains (a mixed cube holds about three triangles of
-// each of its pairs); used only to plan memory.
-constexpr double kTrianglesPerPairCube = 3.2;
+// Planning constants, measured (docs/benchmarks.md): the 800x213x71 Voronoi's
+// midpoint surface has 38.8 M triangles, 4.8 per (pair, cube) entry of its
+// facet index; confined per-facet simplification leaves 59% of the demo's
+// midpoint triangles (the hooks stay); the simplifier needs 210-270 bytes per
+// triangle (sphere-boxes, a 4.4 M-triangle crop).
+constexpr double kTrianglesPerPairCube = 4.8;
 constexpr int64_t kOpenTriangleBytes = 96;    // mesh arrays, id map, hook flag
-constexpr int64_t kGluedTriangleBytes = 400;  // glued mesh plus the simplifier's working set
-constexpr double kGluedFraction = 0.3;        // per-facet output / midpoint triangles (hooks stay)
+constexpr int64_t kGluedTriangleBytes = 300;  // glued mesh plus the simplifier's working set
+constexpr double kGluedFraction = 0.6;        // per-facet output / midpoint triangles
 
 MemoryPlan planMemory(const VolumeHeader& header, const FacetIndex& index, int64_t chunkLayers, bool simplify) {
   MemoryPlan plan;
