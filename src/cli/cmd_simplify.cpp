@@ -27,8 +27,10 @@ struct SimplifyArguments {
   int64_t target = 0;
   double indexCell = 1.0;
   int slabCells = 12;
-  bool smoothNeighbours = SimplifyOptions{}.smoothNeighbours;
+  bool smoothNeighbours = false;
   bool halfStep = false;
+  bool requeueRing = false;
+  int finalSweeps = SimplifyOptions{}.finalSweeps;
   double minStep = SimplifyOptions{}.minSmoothingStep;
 };
 
@@ -47,10 +49,10 @@ void logStats(const SimplifyStats& stats) {
                    : 0.0,
                stats.inputVertices, stats.outputVertices);
   spdlog::info("collapses: {} tried, {} accepted ({:.0f}/s; {} in the final serial pass), {} placements tested; "
-               "smoothing moves {} tried, {} accepted; {} edges deferred across {} phases; {:.2f} s",
+               "smoothing moves {} tried, {} accepted; {} edges deferred across {} phases ({} final sweeps); {:.2f} s",
                stats.collapsesTried, stats.collapsesAccepted, stats.collapsesPerSecond(), stats.serialCollapses,
                stats.placementsTried, stats.movesTried, stats.movesAccepted, stats.deferred, stats.phases,
-               stats.seconds);
+               stats.sweeps, stats.seconds);
   for (int i = 0; i < static_cast<int>(SimplifyTest::kCount); ++i) {
     const auto k = static_cast<size_t>(i);
     spdlog::info("  {:<22} collapses refused {:>10}  moves refused {:>10}  calls {:>11}  {:8.2f} s",
@@ -90,6 +92,8 @@ void run(const SimplifyArguments& arguments, const GlobalOptions& global) {
   options.indexCellVoxels = arguments.indexCell;
   options.smoothNeighbours = arguments.smoothNeighbours;
   options.halfStepRetry = arguments.halfStep;
+  options.requeueRing = arguments.requeueRing;
+  options.finalSweeps = arguments.finalSweeps;
   options.minSmoothingStep = arguments.minStep;
   options.slabCells = arguments.serial ? 0 : arguments.slabCells;
   auto progress = makeProgressSink(global);
@@ -121,10 +125,17 @@ void setup(CLI::App& app, GlobalOptions& global) {
   command->add_option("--slab-cells", arguments->slabCells, "Slab width in index cells for parallel phases (tuning)")
       ->check(CLI::PositiveNumber);
   command->add_flag("--smooth-neighbours", arguments->smoothNeighbours,
-                    "Also smooth the merged vertex's neighbours (the paper; default: the merged vertex only)");
+                    "Also smooth the merged vertex's neighbours after each collapse (the paper; slower)");
+  command->add_flag("--requeue-ring", arguments->requeueRing,
+                    "After a collapse re-queue the edges around the merged vertex's neighbours too (slower)");
+  command->add_option("--final-sweeps", arguments->finalSweeps,
+                      "Re-queue all remaining edges this many times at the end while that still helps")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
   command->add_flag("--half-step", arguments->halfStep, "Retry a refused smoothing move at half the step");
   command->add_option("--min-step", arguments->minStep,
                       "Skip smoothing moves shorter than this fraction of the mean edge length")
+      ->capture_default_str()
       ->check(CLI::NonNegativeNumber);
   command->add_flag("--no-smoothing", arguments->noSmoothing, "Collapse only, no bilaplacian smoothing");
   command->add_flag("--no-fallbacks", arguments->noFallbacks,

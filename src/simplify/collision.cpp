@@ -7,6 +7,8 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <atomic>
+#include <cstdio>
 
 #include "grainmesh/errors.hpp"
 #include "grainmesh/extract/tet_domain.hpp"
@@ -100,14 +102,20 @@ bool triangleMeetsSimplex(const Vec3& a, const Vec3& b, const Vec3& c, const Vec
 }
 
 // Exact: the closed segment [p, q] meets the closed tetrahedron t.
+// orient3d, the inline filter first.
+int orient3dSign(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& d) {
+  const int sign = orient3dFiltered(a, b, c, d);
+  return sign != 0 ? sign : orient3d(a, b, c, d);
+}
+
 bool segmentMeetsTetrahedron(const Vec3& p, const Vec3& q, const Vec3* const* t) {
   // Quick exact rejection: both ends strictly beyond one face.
   static constexpr int kFaces[4][4] = {{1, 2, 3, 0}, {0, 2, 3, 1}, {0, 1, 3, 2}, {0, 1, 2, 3}};
   for (const auto& f : kFaces) {
-    const int inside = orient3d(*t[f[0]], *t[f[1]], *t[f[2]], *t[f[3]]);
-    const int sp = orient3d(*t[f[0]], *t[f[1]], *t[f[2]], p);
+    const int inside = orient3dSign(*t[f[0]], *t[f[1]], *t[f[2]], *t[f[3]]);
+    const int sp = orient3dSign(*t[f[0]], *t[f[1]], *t[f[2]], p);
     if (sp == 0 || sp == inside) continue;
-    const int sq = orient3d(*t[f[0]], *t[f[1]], *t[f[2]], q);
+    const int sq = orient3dSign(*t[f[0]], *t[f[1]], *t[f[2]], q);
     if (sq != 0 && sq != inside) return false;
   }
   if (locatePointInTetrahedron(p, *t[0], *t[1], *t[2], *t[3]) != TetrahedronLocation::kOutside) return true;
@@ -185,6 +193,116 @@ bool insideDomainBox(const DomainLabels& domain, const Vec3& p) {
   return true;
 }
 
+namespace {
+
+// Codes of a domain vertex against a triangle: bits certainly set, so a set
+// of vertices whose codes share a bit lies strictly beyond one plane and
+// misses the triangle. The plane bits come first; the edge-plane bits only
+// where the plane alone does not decide (kEdgesKnown).
+constexpr uint8_t kAbovePlane = 1, kBelowPlane = 2, kOutsideEdge0 = 4;  // edge e: kOutsideEdge0 << e
+constexpr uint8_t kCullBits = 0x1f;
+constexpr uint8_t kEdgesKnown = 0x40;
+constexpr uint8_t kUnknownCode = 0x80;
+constexpr double kEps = std::numeric_limits<double>::epsilon() / 2;
+
+// terms: det and bound of the triangle's plane (0, 1) and of edge plane e (2 + 2e, 3 + 2e).
+uint8_t planeCode(const PlaneFilter& plane, const Vec3& p, std::array<double, 8>& terms) {
+  plane.evaluate(p, terms[0], terms[1]);
+  const int side = PlaneFilter::signOf(terms[0], terms[1]);
+  return side > 0 ? kAbovePlane : (side < 0 ? kBelowPlane : 0);
+}
+uint8_t edgeCode(const TriangleFilter& filter, const Vec3& p, std::array<double, 8>& terms) {
+  uint8_t code = kEdgesKnown;
+  for (int e = 0; e < 3; ++e) {
+    const int inside = filter.insideSign(e);
+    const size_t k = static_cast<size_t>(2 + 2 * e);
+    if (inside == 0) {
+      terms[k] = 0;
+      terms[k + 1] = std::numeric_limits<double>::infinity();
+      continue;
+    }
+    filter.edgePlane(e).evaluate(p, terms[k], terms[k + 1]);
+    const int s = PlaneFilter::signOf(terms[k], terms[k + 1]);
+    if (s != 0 && s != inside) code |= static_cast<uint8_t>(kOutsideEdge0 << e);
+  }
+  return code;
+}
+
+// Every interior element of a cube is spanned by corners of one label: when
+// each label's corners share a cull bit, none can meet the triangle.
+bool labelGroupsCulled(const int32_t labels[8], const uint8_t code[8]) {
+  bool grouped[8] = {false, false, false, false, false, false, false, false};
+  for (int i = 0; i < 8; ++i) {
+    if (grouped[i]) continue;
+    uint8_t all = code[i];
+    for (int j = i + 1; j < 8; ++j) {
+      if (!grouped[j] && labels[j] == labels[i]) {
+        grouped[j] = true;
+        all &= code[j];
+      }
+    }
+    if ((all & kCullBits) == 0) return false;
+  }
+  return true;
+}
+
+enum class Contact { kDisjoint, kMeets, kUnknown };
+
+// A simplex crossing the triangle's plane (corners strictly on both sides)
+// meets it in the convex hull of the points where its edges cross. Edge
+// plane e at the crossing x of segment pm (dp > 0 > dm the plane
+// determinants) has the sign of D = dp E(m) - dm E(p); D's error is bounded
+// from the inputs' bounds. Disjoint when every crossing lies certainly beyond
+// one edge plane; meets when one crossing lies certainly inside all three.
+Contact crossingContact(const TriangleFilter& filter, const std::array<double, 8>* const* terms, int count) {
+  // A corner possibly on the plane is itself a common point of simplex and
+  // plane: undecided here.
+  for (int i = 0; i < count; ++i) {
+    if (!(std::fabs((*terms[i])[0]) > (*terms[i])[1])) return Contact::kUnknown;
+  }
+  int usable = 0;
+  for (int e = 0; e < 3; ++e) usable += filter.insideSign(e) != 0;
+  bool allOutside[3] = {true, true, true};
+  for (int i = 0; i < count; ++i) {
+    const auto& p = *terms[i];
+    if (!(p[0] > 0)) continue;  // below
+    for (int j = 0; j < count; ++j) {
+      const auto& m = *terms[j];
+      if (!(m[0] < 0)) continue;  // above
+      int inside = 0;
+      for (int e = 0; e < 3; ++e) {
+        const int wanted = filter.insideSign(e);
+        if (wanted == 0) {
+          allOutside[e] = false;
+          continue;
+        }
+        const size_t k = static_cast<size_t>(2 + 2 * e);
+        const double dp = p[0], bp = p[1], dm = m[0], bm = m[1];
+        const double ep = p[k], gp = p[k + 1], em = m[k], gm = m[k + 1];
+        const double first = dp * em, second = dm * ep;
+        const double d = first - second;
+        const double bound = 2 * (bp * std::fabs(em) + gm * std::fabs(dp) + bp * gm + bm * std::fabs(ep) +
+                                  gp * std::fabs(dm) + bm * gp) +
+                             4 * kEps * (std::fabs(first) + std::fabs(second));
+        const int sign = d > bound ? 1 : (-d > bound ? -1 : 0);
+        if (sign == wanted) {
+          ++inside;
+          allOutside[e] = false;
+        } else if (sign == 0) {
+          allOutside[e] = false;
+        }
+      }
+      if (usable == 3 && inside == 3) return Contact::kMeets;
+    }
+  }
+  for (bool outside : allOutside) {
+    if (outside) return Contact::kDisjoint;
+  }
+  return Contact::kUnknown;
+}
+
+}  // namespace
+
 bool triangleMeetsInteriorElement(const DomainLabels& domain, const Vec3& a, const Vec3& b, const Vec3& c,
                                   CollisionScratch& scratch) {
   const Vec3* corners[3] = {&a, &b, &c};
@@ -195,14 +313,19 @@ bool triangleMeetsInteriorElement(const DomainLabels& domain, const Vec3& a, con
     ++scratch.counters.refusedOutside;
     return true;
   }
-  const TriangleFilter filter(a, b, c);
-  // Sides of the domain vertices of the range against the triangle's plane,
-  // computed when a cube needs them (kUnknownSide until then).
-  constexpr int8_t kUnknownSide = 2;
+  // The plane first; the edge planes (three square roots) when a cube needs them.
+  const PlaneFilter plane(a, b, c);
+  TriangleFilter filter;
+  bool edgesBuilt = false;
+  // Codes of the domain vertices of the range, computed when a cube needs them.
   const int64_t nvx = range.hi[0] - range.lo[0] + 2, nvy = range.hi[1] - range.lo[1] + 2,
                 nvz = range.hi[2] - range.lo[2] + 2;
-  scratch.sides.assign(static_cast<size_t>(nvx * nvy * nvz), kUnknownSide);
-  scratch.points.resize(static_cast<size_t>(nvx * nvy * nvz));
+  const size_t vertexCount = static_cast<size_t>(nvx * nvy * nvz);
+  scratch.codes.assign(vertexCount, kUnknownCode);
+  if (scratch.points.size() < vertexCount) {
+    scratch.points.resize(vertexCount);
+    scratch.terms.resize(vertexCount);
+  }
   const int64_t cornerOffset[8] = {0, 1, nvx, nvx + 1, nvx * nvy, nvx * nvy + 1, nvx * nvy + nvx, nvx * nvy + nvx + 1};
   const auto& spacing = domain.header().spacing;
   const Vec3 half{spacing[0] / 2, spacing[1] / 2, spacing[2] / 2};
@@ -210,37 +333,52 @@ bool triangleMeetsInteriorElement(const DomainLabels& domain, const Vec3& a, con
   for (int64_t z = range.lo[2]; z <= range.hi[2]; ++z) {
     for (int64_t y = range.lo[1]; y <= range.hi[1]; ++y) {
       for (int64_t x = range.lo[0]; x <= range.hi[0]; ++x) {
-        // Cull cubes wholly on one side of the triangle's plane or beyond
-        // one of its edges before touching their corners.
+        // Cull cubes wholly on one side of the triangle's plane before
+        // touching their corners.
         const Vec3 centre{domain.coordinate(0, x) + half[0], domain.coordinate(1, y) + half[1],
                           domain.coordinate(2, z) + half[2]};
-        if (filter.boxSide(centre, half) != 0 || filter.boxOutside(centre, half)) continue;
+        if (plane.boxSide(centre, half) != 0) continue;
         const int64_t base = ((z - range.lo[2]) * nvy + (y - range.lo[1])) * nvx + (x - range.lo[0]);
-        int8_t side[8];
-        int positive = 0, negative = 0;
+        size_t vertex[8];
+        uint8_t code[8];
+        uint8_t cubeAll = kCullBits;
         for (int k = 0; k < 8; ++k) {
           const size_t v = static_cast<size_t>(base + cornerOffset[k]);
-          if (scratch.sides[v] == kUnknownSide) {
+          vertex[k] = v;
+          if (scratch.codes[v] == kUnknownCode) {
             const auto o = cubeCornerOffset(k);
             scratch.points[v] = domain.vertexPosition(x + o[0], y + o[1], z + o[2]);
-            scratch.sides[v] = static_cast<int8_t>(filter.side(scratch.points[v]));
+            scratch.codes[v] = planeCode(plane, scratch.points[v], scratch.terms[v]);
           }
-          side[k] = scratch.sides[v];
-          positive += side[k] > 0;
-          negative += side[k] < 0;
+          code[k] = scratch.codes[v];
+          cubeAll &= code[k];
         }
-        if (positive == 8 || negative == 8) continue;
-        ++counters.cubes;
+        if (cubeAll != 0) continue;
         int32_t labels[8];
         cubeLabels(domain, x, y, z, labels);
+        if (labelGroupsCulled(labels, code)) continue;
+        // The plane does not decide: add the edge planes.
+        if (!edgesBuilt) {
+          filter = TriangleFilter(a, b, c);
+          edgesBuilt = true;
+        }
+        cubeAll = kCullBits;
+        for (int k = 0; k < 8; ++k) {
+          uint8_t& stored = scratch.codes[vertex[k]];
+          if (!(stored & kEdgesKnown)) stored |= edgeCode(filter, scratch.points[vertex[k]], scratch.terms[vertex[k]]);
+          code[k] = stored;
+          cubeAll &= code[k];
+        }
+        if (cubeAll & kCullBits) continue;
+        ++counters.cubes;
+        if (labelGroupsCulled(labels, code)) continue;
+        // Interior elements already tested in this cube (corner masks): the
+        // five tetrahedra share faces and edges.
+        uint8_t testedMasks[20];
+        int testedCount = 0;
         const auto& tets = cubeTetrahedra(cubeParity(x, y, z));
         for (const auto& tet : tets) {
-          int tetPositive = 0, tetNegative = 0;
-          for (int corner : tet) {
-            tetPositive += side[corner] > 0;
-            tetNegative += side[corner] < 0;
-          }
-          if (tetPositive == 4 || tetNegative == 4) continue;
+          if ((code[tet[0]] & code[tet[1]] & code[tet[2]] & code[tet[3]] & kCullBits) != 0) continue;
           ++counters.tetrahedra;
           // The interior elements of this tetrahedron: one simplex per label,
           // spanned by the corners carrying it.
@@ -249,31 +387,35 @@ bool triangleMeetsInteriorElement(const DomainLabels& domain, const Vec3& a, con
             if (done[i]) continue;
             int members[4];
             int count = 0;
+            uint8_t groupAll = kCullBits;
+            uint8_t mask = 0;
             for (int j = i; j < 4; ++j) {
               if (!done[j] && labels[tet[j]] == labels[tet[i]]) {
                 done[j] = true;
                 members[count++] = tet[j];
+                groupAll &= code[tet[j]];
+                mask |= static_cast<uint8_t>(1u << tet[j]);
               }
             }
-            int groupPositive = 0, groupNegative = 0;
+            if (groupAll != 0) continue;
+            bool seen = false;
+            for (int t = 0; t < testedCount && !seen; ++t) seen = testedMasks[t] == mask;
+            if (seen) continue;
+            if (testedCount < 20) testedMasks[testedCount++] = mask;
             const Vec3* points[4];
-            Vec3 groupLo, groupHi;
+            const std::array<double, 8>* terms[4];
             for (int m = 0; m < count; ++m) {
-              const size_t v = static_cast<size_t>(base + cornerOffset[members[m]]);
-              groupPositive += scratch.sides[v] > 0;
-              groupNegative += scratch.sides[v] < 0;
-              points[m] = &scratch.points[v];
+              points[m] = &scratch.points[vertex[members[m]]];
+              terms[m] = &scratch.terms[vertex[members[m]]];
             }
-            if (groupPositive == count || groupNegative == count) continue;
+            Vec3 groupLo, groupHi;
             boundingBox(std::span<const Vec3* const>(points, static_cast<size_t>(count)), groupLo, groupHi);
             if (!boxesOverlap(lo, hi, groupLo, groupHi)) continue;
-            bool separated = false;
-            for (int e = 0; e < 3 && !separated; ++e) {
-              int outside = 0;
-              for (int m = 0; m < count; ++m) outside += filter.outside(e, *points[m]);
-              separated = outside == count;
+            if (count > 1) {
+              const Contact contact = crossingContact(filter, terms, count);
+              if (contact == Contact::kMeets) return true;
+              if (contact == Contact::kDisjoint) continue;
             }
-            if (separated) continue;
             ++counters.exactTests;
             if (triangleMeetsSimplex(a, b, c, points, count)) return true;
           }
@@ -302,10 +444,7 @@ bool segmentLeavesEdgeTetrahedra(const DomainLabels& domain, const Vec3& p, cons
         int32_t labels[8];
         cubeLabels(domain, x, y, z, labels);
         Vec3 corners[8];
-        for (int k = 0; k < 8; ++k) {
-          const auto o = cubeCornerOffset(k);
-          corners[k] = domain.vertexPosition(x + o[0], y + o[1], z + o[2]);
-        }
+        bool cornersKnown = false;  // only needed where a tetrahedron has fewer than three labels
         for (const auto& tet : cubeTetrahedra(cubeParity(x, y, z))) {
           int distinct = 1;
           for (int i = 1; i < 4; ++i) {
@@ -314,6 +453,13 @@ bool segmentLeavesEdgeTetrahedra(const DomainLabels& domain, const Vec3& p, cons
             distinct += !seen;
           }
           if (distinct >= 3) continue;
+          if (!cornersKnown) {
+            for (int k = 0; k < 8; ++k) {
+              const auto o = cubeCornerOffset(k);
+              corners[k] = domain.vertexPosition(x + o[0], y + o[1], z + o[2]);
+            }
+            cornersKnown = true;
+          }
           const Vec3* points[4] = {&corners[tet[0]], &corners[tet[1]], &corners[tet[2]], &corners[tet[3]]};
           Vec3 tetLo, tetHi;
           boundingBox(points, tetLo, tetHi);
@@ -354,6 +500,12 @@ bool tetrahedronContainsDomainVertex(const DomainLabels& domain, const Vec3& p0,
     }
   }
   const int orientation = orient3d(p0, p1, p2, p3);
+  // orient3d with p in place of corner f, as a plane side of p: the face
+  // opposite f, with the sign of the argument permutation.
+  // Built at the first candidate point (most boxes hold none).
+  PlaneFilter faces[4];
+  bool facesBuilt = false;
+  constexpr int faceSign[4] = {-1, 1, -1, 1};
   for (int64_t z = first[2]; z <= last[2]; ++z) {
     const double pz = domain.coordinate(2, z);
     if (pz < lo[2] || pz > hi[2]) continue;
@@ -369,11 +521,29 @@ bool tetrahedronContainsDomainVertex(const DomainLabels& domain, const Vec3& p0,
           if (locatePointInTetrahedron(point, p0, p1, p2, p3) != TetrahedronLocation::kOutside) return true;
           continue;
         }
-        // Inside or on the boundary iff no barycentric sign opposes the orientation.
-        if (orient3d(point, p1, p2, p3) == -orientation) continue;
-        if (orient3d(p0, point, p2, p3) == -orientation) continue;
-        if (orient3d(p0, p1, point, p3) == -orientation) continue;
-        if (orient3d(p0, p1, p2, point) == -orientation) continue;
+        // Inside or on the boundary iff no barycentric sign opposes the
+        // orientation; filtered per face, exact where the filter is unsure.
+        if (!facesBuilt) {
+          faces[0] = PlaneFilter(p1, p2, p3);
+          faces[1] = PlaneFilter(p0, p2, p3);
+          faces[2] = PlaneFilter(p0, p1, p3);
+          faces[3] = PlaneFilter(p0, p1, p2);
+          facesBuilt = true;
+        }
+        bool outside = false;
+        for (int f = 0; f < 4 && !outside; ++f) {
+          int sign = faceSign[f] * faces[f].side(point);
+          if (sign == 0) {
+            switch (f) {
+              case 0: sign = orient3d(point, p1, p2, p3); break;
+              case 1: sign = orient3d(p0, point, p2, p3); break;
+              case 2: sign = orient3d(p0, p1, point, p3); break;
+              default: sign = orient3d(p0, p1, p2, point); break;
+            }
+          }
+          outside = sign == -orientation;
+        }
+        if (outside) continue;
         return true;
       }
     }

@@ -17,6 +17,7 @@
 #include <bit>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <numbers>
 
 #include "grainmesh/errors.hpp"
@@ -53,6 +54,23 @@ bool boxesOverlap(const Vec3& lo0, const Vec3& hi0, const Vec3& lo1, const Vec3&
     if (hi0[k] < lo1[k] || hi1[k] < lo0[k]) return false;
   }
   return true;
+}
+// A box in floats rounded outward: a conservative stand-in for the double box.
+using FloatBox = std::array<float, 6>;  // lo xyz, hi xyz
+float floatBelow(double x) {
+  const auto f = static_cast<float>(x);
+  return static_cast<double>(f) > x ? std::nextafter(f, -std::numeric_limits<float>::infinity()) : f;
+}
+float floatAbove(double x) {
+  const auto f = static_cast<float>(x);
+  return static_cast<double>(f) < x ? std::nextafter(f, std::numeric_limits<float>::infinity()) : f;
+}
+FloatBox floatBox(const Vec3& lo, const Vec3& hi) {
+  return {floatBelow(lo[0]), floatBelow(lo[1]), floatBelow(lo[2]), floatAbove(hi[0]), floatAbove(hi[1]), floatAbove(hi[2])};
+}
+bool floatBoxesOverlap(const FloatBox& a, const FloatBox& b) {
+  // Branch-free: all six comparisons, then one test.
+  return (a[3] >= b[0]) & (b[3] >= a[0]) & (a[4] >= b[1]) & (b[4] >= a[1]) & (a[5] >= b[2]) & (b[5] >= a[2]);
 }
 bool contains(const std::array<int32_t, 3>& tri, int32_t v) { return tri[0] == v || tri[1] == v || tri[2] == v; }
 
@@ -192,6 +210,7 @@ struct Shared {
   const DomainLabels& domain;
   const SimplifyOptions& options;
   TriangleIndex index;
+  std::vector<FloatBox> triangleBox;  // each live triangle's box, for the index's candidates
   std::vector<uint8_t> kind;    // VertexKind
   std::vector<uint8_t> locked;  // never moves
   std::vector<uint32_t> stamp;
@@ -229,7 +248,8 @@ class Worker {
  public:
   Worker(Shared& shared, int slab) : s_(shared), mesh_(shared.mesh), slab_(slab) {}
 
-  void run(const std::vector<QueueEntry>& initial);
+  // Consumes `initial` (freed once queued).
+  void run(std::vector<QueueEntry>& initial);
 
   SimplifyStats stats;
   CollisionScratch collision;
@@ -256,7 +276,7 @@ class Worker {
   SimplifyTest test(const Modification& m);
   bool selfIntersects(const Modification& m);
   struct ChangedTriangle;
-  bool collides(const ChangedTriangle& a, const std::array<int32_t, 3>& ia, const std::array<int32_t, 3>& ib,
+  bool collides(ChangedTriangle& a, const std::array<int32_t, 3>& ia, const std::array<int32_t, 3>& ib,
                 const std::array<const Vec3*, 3>& pb);
   void applyCollapse(const Modification& m);
   void applyMove(const Modification& m);
@@ -299,9 +319,14 @@ class Worker {
     size_t index;
     std::array<const Vec3*, 3> p;
     Vec3 lo, hi;
-    TriangleFilter filter;
+    FloatBox box;
+    PlaneFilter plane;
+    TriangleFilter filter;  // edge planes, built when first needed
+    bool edgesBuilt;
   };
   std::vector<ChangedTriangle> changedGeometry_;
+  std::vector<std::array<Vec3, 2>> oldBoxes_;
+  std::vector<int32_t> linkOfEdge_;
   std::vector<int32_t> ring_, changed_;
   EdgeQueue queue_;
 };
@@ -326,14 +351,16 @@ void Worker::pushEdgesAround(const std::vector<int32_t>& changed) {
   }
 }
 
-void Worker::run(const std::vector<QueueEntry>& initial) {
+void Worker::run(std::vector<QueueEntry>& initial) {
   for (const QueueEntry& entry : initial) queue_.push(entry);
+  const size_t initialSize = initial.size();
+  std::vector<QueueEntry>().swap(initial);
   const int64_t target = s_.options.targetTriangles;
   int64_t sinceReport = 0;
   QueueEntry entry;
   // Outdated entries pile up (every collapse re-queues its neighbourhood);
   // drop them when they dominate.
-  size_t purgeAt = std::max<size_t>(4 * initial.size(), 1 << 16);
+  size_t purgeAt = std::max<size_t>(4 * initialSize, 1 << 16);
   auto stale = [&](const QueueEntry& e) {
     return !mesh_.vertexAlive(e.a) || !mesh_.vertexAlive(e.b) ||
            s_.stamp[static_cast<size_t>(e.a)] + s_.stamp[static_cast<size_t>(e.b)] != e.stamp;
@@ -439,6 +466,10 @@ void Worker::tryCollapse(const QueueEntry& entry) {
         }
         trySmooth(kept);
       }
+      // Only the merged vertex's edges changed length (and its neighbours',
+      // if they were smoothed); re-queuing every edge around the ring too
+      // retries many refused edges for little gain (final sweeps catch them).
+      if (!s_.options.smoothNeighbours && !s_.options.requeueRing) ring.clear();
       ring.push_back(kept);
       std::sort(ring.begin(), ring.end());
       ring.erase(std::remove_if(ring.begin(), ring.end(), [&](int32_t v) { return !owns(v); }), ring.end());
@@ -595,12 +626,67 @@ struct CandidateMarks {
   }
 };
 
-// The changed triangle and B meet beyond their shared vertices/edge: filters
-// first (A's planes, then B's plane), the exact predicates if undecided.
-bool Worker::collides(const ChangedTriangle& a, const std::array<int32_t, 3>& ia, const std::array<int32_t, 3>& ib,
+// The changed triangle A and B meet beyond their shared vertices/edge:
+// plane filters first (A's plane, B's plane, then edge planes), the exact
+// predicates when they cannot decide.
+bool Worker::collides(ChangedTriangle& a, const std::array<int32_t, 3>& ia, const std::array<int32_t, 3>& ib,
                       const std::array<const Vec3*, 3>& pb) {
   const Sharing sharing = sharedVertices(ia, ib);
   if (sharing.count == 3) return true;
+  if (sharing.count == 2) {
+    // Sharing an edge: they meet off it only if B's third corner lies in A's plane.
+    const int j = (sharing.maskB & 1) == 0 ? 0 : ((sharing.maskB & 2) == 0 ? 1 : 2);
+    if (a.plane.side(*pb[j]) != 0) return false;
+    return trianglesCollide(ia, a.p, ib, pb);
+  }
+  if (sharing.count == 1) {
+    // Sharing one vertex v: the corner cones at v overlap (the exact test's
+    // logic, trianglesOverlapBeyondSharedVertex, on filtered signs).
+    const int i = (sharing.maskA & 1) ? 0 : ((sharing.maskA & 2) ? 1 : 2);
+    const int j = (sharing.maskB & 1) ? 0 : ((sharing.maskB & 2) ? 1 : 2);
+    const Vec3& v = *a.p[static_cast<size_t>(i)];
+    const Vec3& a1 = *a.p[static_cast<size_t>((i + 1) % 3)];
+    const Vec3& a2 = *a.p[static_cast<size_t>((i + 2) % 3)];
+    const Vec3& c = *pb[static_cast<size_t>((j + 1) % 3)];
+    const Vec3& d = *pb[static_cast<size_t>((j + 2) % 3)];
+    const int sc = a.plane.side(c), sd = a.plane.side(d);
+    if (sc != 0 && sc == sd) return false;
+    if (sc != 0 && sd != 0) {
+      // cd crosses A's plane; the crossing's ray from v must lie in A's wedge.
+      const int s1 = orient3dFiltered(c, d, v, a1);
+      if (s1 != 0 && s1 != sd) return false;
+      const int s2 = orient3dFiltered(c, d, a2, v);
+      if (s1 != 0 && s2 != 0) return s2 == sd;
+    }
+    return trianglesCollide(ia, a.p, ib, pb);
+  }
+  // B's unshared corners strictly on one side of A's plane.
+  int positive = 0, negative = 0, others = 0;
+  for (int j = 0; j < 3; ++j) {
+    if (sharing.maskB & (1 << j)) continue;
+    ++others;
+    const int side = a.plane.side(*pb[j]);
+    positive += side > 0;
+    negative += side < 0;
+  }
+  if (positive == others || negative == others) return false;
+  // A's unshared corners strictly on one side of B's plane.
+  {
+    const PlaneFilter bPlane(*pb[0], *pb[1], *pb[2]);
+    int pa = 0, na = 0, oa = 0;
+    for (int i = 0; i < 3; ++i) {
+      if (sharing.maskA & (1 << i)) continue;
+      ++oa;
+      const int side = bPlane.side(*a.p[i]);
+      pa += side > 0;
+      na += side < 0;
+    }
+    if (pa == oa || na == oa) return false;
+  }
+  if (!a.edgesBuilt) {
+    a.filter = TriangleFilter(*a.p[0], *a.p[1], *a.p[2]);
+    a.edgesBuilt = true;
+  }
   if (separatedBy(a.filter, sharing, pb)) return false;
   const TriangleFilter b(*pb[0], *pb[1], *pb[2]);
   const Sharing reverse{sharing.count, sharing.maskA, sharing.maskB};
@@ -614,10 +700,14 @@ bool Worker::selfIntersects(const Modification& m) {
   for (size_t i = 0; i < m.triangles.size(); ++i) {
     if (!m.changed[i]) continue;
     const auto& tri = m.corners[i];
-    ChangedTriangle c{i, {&newPosition(m, tri[0]), &newPosition(m, tri[1]), &newPosition(m, tri[2])}, {}, {}, {}};
+    ChangedTriangle& c = changedGeometry_.emplace_back();
+    c.index = i;
+    c.p = {&newPosition(m, tri[0]), &newPosition(m, tri[1]), &newPosition(m, tri[2])};
     boxOf(*c.p[0], *c.p[1], *c.p[2], c.lo, c.hi);
-    c.filter = TriangleFilter(*c.p[0], *c.p[1], *c.p[2]);
-    if (changedGeometry_.empty()) {
+    c.box = floatBox(c.lo, c.hi);
+    c.plane = PlaneFilter(*c.p[0], *c.p[1], *c.p[2]);
+    c.edgesBuilt = false;
+    if (changedGeometry_.size() == 1) {
       unionLo = c.lo;
       unionHi = c.hi;
     } else {
@@ -626,12 +716,11 @@ bool Worker::selfIntersects(const Modification& m) {
         unionHi[k] = std::max(unionHi[k], c.hi[k]);
       }
     }
-    changedGeometry_.push_back(c);
   }
   if (changedGeometry_.empty()) return false;
   // Within the new star: every pair with a changed member, once.
   for (size_t ci = 0; ci < changedGeometry_.size(); ++ci) {
-    const ChangedTriangle& c = changedGeometry_[ci];
+    ChangedTriangle& c = changedGeometry_[ci];
     for (size_t j = 0; j < m.triangles.size(); ++j) {
       if (j == c.index || !m.alive[j] || (m.changed[j] && j < c.index)) continue;
       const auto& other = m.corners[j];
@@ -643,64 +732,90 @@ bool Worker::selfIntersects(const Modification& m) {
       if (collides(c, m.corners[c.index], other, q)) return true;
     }
   }
-  // Against every other surface triangle near the changed ones.
+  // Against every other surface triangle near the changed ones (the index
+  // lists live triangles only).
   thread_local CandidateMarks marks;
   const uint32_t epoch = marks.next(static_cast<size_t>(mesh_.triangleSlots()));
+  uint32_t* const markOf = marks.marks.data();
+  // Gather the candidates first and prefetch their boxes and marks: the
+  // loads then overlap instead of stalling one after another.
   candidates_.clear();
-  s_.index.query(unionLo, unionHi, candidates_);
+  s_.index.forEach(unionLo, unionHi, [&](int32_t t) { candidates_.push_back(t); });
+  const FloatBox* const boxes = s_.triangleBox.data();
   for (int32_t t : candidates_) {
-    uint32_t& mark = marks.marks[static_cast<size_t>(t)];
+    __builtin_prefetch(&boxes[t]);
+    __builtin_prefetch(&markOf[t]);
+  }
+  const FloatBox unionBox = floatBox(unionLo, unionHi);
+  for (int32_t t : candidates_) {
+    uint32_t& mark = markOf[t];
     if (mark == epoch) continue;
     mark = epoch;
-    if (!mesh_.triangleAlive(t) || std::binary_search(m.triangles.begin(), m.triangles.end(), t)) continue;
-    const auto& other = mesh_.triangle(t);
-    const std::array<const Vec3*, 3> q{&mesh_.position(other[0]), &mesh_.position(other[1]),
-                                       &mesh_.position(other[2])};
-    Vec3 lo, hi;
-    boxOf(*q[0], *q[1], *q[2], lo, hi);
-    if (!boxesOverlap(unionLo, unionHi, lo, hi)) continue;
-    for (const ChangedTriangle& c : changedGeometry_) {
-      if (boxesOverlap(c.lo, c.hi, lo, hi) && collides(c, m.corners[c.index], other, q)) return true;
+    const FloatBox& box = boxes[t];
+    if (!floatBoxesOverlap(unionBox, box)) continue;
+    if (std::binary_search(m.triangles.begin(), m.triangles.end(), t)) continue;
+    const std::array<int32_t, 3>* other = nullptr;
+    std::array<const Vec3*, 3> q{};
+    for (ChangedTriangle& c : changedGeometry_) {
+      if (!floatBoxesOverlap(c.box, box)) continue;
+      if (other == nullptr) {
+        other = &mesh_.triangle(t);
+        q = {&mesh_.position((*other)[0]), &mesh_.position((*other)[1]), &mesh_.position((*other)[2])};
+      }
+      if (collides(c, m.corners[c.index], *other, q)) return true;
     }
   }
   return false;
 }
 
 void Worker::applyCollapse(const Modification& m) {
-  for (int32_t t : m.triangles) {
-    const auto& tri = mesh_.triangle(t);
-    Vec3 lo, hi;
-    boxOf(mesh_.position(tri[0]), mesh_.position(tri[1]), mesh_.position(tri[2]), lo, hi);
-    s_.index.remove(t, lo, hi);
+  // Old boxes first (the collapse rewrites the triangles).
+  oldBoxes_.resize(m.triangles.size());
+  for (size_t i = 0; i < m.triangles.size(); ++i) {
+    const auto& tri = mesh_.triangle(m.triangles[i]);
+    boxOf(mesh_.position(tri[0]), mesh_.position(tri[1]), mesh_.position(tri[2]), oldBoxes_[i][0], oldBoxes_[i][1]);
+  }
+  // Lk ab: only these vertices' edges merge; every other neighbour keeps its
+  // edges (renamed), so its kind.
+  linkOfEdge_.clear();
+  for (size_t i = 0; i < m.triangles.size(); ++i) {
+    if (m.alive[i]) continue;
+    for (int32_t w : mesh_.triangle(m.triangles[i])) {
+      if (w != m.moved && w != m.removed) linkOfEdge_.push_back(w);
+    }
   }
   killed_.clear();
   mesh_.collapseEdge(m.moved, m.removed, m.target, killed_);
-  for (int32_t t : m.triangles) {
-    if (!mesh_.triangleAlive(t)) continue;
+  for (size_t i = 0; i < m.triangles.size(); ++i) {
+    const int32_t t = m.triangles[i];
+    if (!mesh_.triangleAlive(t)) {
+      s_.index.remove(t, oldBoxes_[i][0], oldBoxes_[i][1]);
+      continue;
+    }
     const auto& tri = mesh_.triangle(t);
     Vec3 lo, hi;
     boxOf(mesh_.position(tri[0]), mesh_.position(tri[1]), mesh_.position(tri[2]), lo, hi);
-    s_.index.insert(t, lo, hi);
+    s_.index.move(t, oldBoxes_[i][0], oldBoxes_[i][1], lo, hi);
+    s_.triangleBox[static_cast<size_t>(t)] = floatBox(lo, hi);
   }
-  // The merged vertex and its link changed their edges.
+  // The merged vertex and the link of the edge changed their edges.
   refreshKind(m.moved);
-  collectNeighbours(mesh_, m.moved, neighbours2_);
-  for (const Neighbour& n : neighbours2_) refreshKind(n.vertex);
+  for (int32_t w : linkOfEdge_) refreshKind(w);
 }
 
 void Worker::applyMove(const Modification& m) {
-  for (int32_t t : m.triangles) {
-    const auto& tri = mesh_.triangle(t);
-    Vec3 lo, hi;
-    boxOf(mesh_.position(tri[0]), mesh_.position(tri[1]), mesh_.position(tri[2]), lo, hi);
-    s_.index.remove(t, lo, hi);
+  oldBoxes_.resize(m.triangles.size());
+  for (size_t i = 0; i < m.triangles.size(); ++i) {
+    const auto& tri = mesh_.triangle(m.triangles[i]);
+    boxOf(mesh_.position(tri[0]), mesh_.position(tri[1]), mesh_.position(tri[2]), oldBoxes_[i][0], oldBoxes_[i][1]);
   }
   mesh_.setPosition(m.moved, m.target);
-  for (int32_t t : m.triangles) {
-    const auto& tri = mesh_.triangle(t);
+  for (size_t i = 0; i < m.triangles.size(); ++i) {
+    const auto& tri = mesh_.triangle(m.triangles[i]);
     Vec3 lo, hi;
     boxOf(mesh_.position(tri[0]), mesh_.position(tri[1]), mesh_.position(tri[2]), lo, hi);
-    s_.index.insert(t, lo, hi);
+    s_.index.move(m.triangles[i], oldBoxes_[i][0], oldBoxes_[i][1], lo, hi);
+    s_.triangleBox[static_cast<size_t>(m.triangles[i])] = floatBox(lo, hi);
   }
 }
 
@@ -1051,7 +1166,7 @@ SimplifyResult simplifySurface(SurfaceMesh& surface, const DomainLabels& domain,
     boxMax[a] = domain.coordinate(a, domain.cubeEnd()[a]);
     cellSize[a] = options.indexCellVoxels * spacing[a];
   }
-  Shared shared{mesh, domain, options, TriangleIndex(boxMin, boxMax, cellSize), {}, {}, {}, {}};
+  Shared shared{mesh, domain, options, TriangleIndex(boxMin, boxMax, cellSize), {}, {}, {}, {}, {}};
   shared.progress = &progress;
   shared.locked.assign(static_cast<size_t>(vertexCount), 0);
   for (int32_t v : options.lockedVertices) {
@@ -1074,11 +1189,13 @@ SimplifyResult simplifySurface(SurfaceMesh& surface, const DomainLabels& domain,
           shared.locked[static_cast<size_t>(v)] ? VertexKind::kFixed : classifyVertex(mesh, v, scratch));
     }
   });
+  shared.triangleBox.resize(static_cast<size_t>(mesh.triangleSlots()));
   for (int32_t t = 0; t < mesh.triangleSlots(); ++t) {
     const auto& tri = mesh.triangle(t);
     Vec3 lo, hi;
     boxOf(mesh.position(tri[0]), mesh.position(tri[1]), mesh.position(tri[2]), lo, hi);
     shared.index.insert(t, lo, hi);
+    shared.triangleBox[static_cast<size_t>(t)] = floatBox(lo, hi);
   }
   shared.stamp.assign(static_cast<size_t>(vertexCount), 0);
   shared.owner.assign(static_cast<size_t>(vertexCount), 0);
@@ -1114,6 +1231,7 @@ SimplifyResult simplifySurface(SurfaceMesh& surface, const DomainLabels& domain,
           {static_cast<float>(length2(mesh.position(a), mesh.position(b))), a, b,
            shared.stamp[static_cast<size_t>(a)] + shared.stamp[static_cast<size_t>(b)]});
     }
+    EdgeList().swap(pending);  // all queued or kept
     std::vector<std::unique_ptr<Worker>> workers(static_cast<size_t>(slabs));
     std::vector<int> active;
     for (int s = 0; s < slabs; ++s) {
@@ -1147,14 +1265,27 @@ SimplifyResult simplifySurface(SurfaceMesh& surface, const DomainLabels& domain,
   const bool parallel = slabCells > 0 && options.targetTriangles == 0 &&
                         stats.inputTriangles >= options.parallelMinTriangles &&
                         shared.index.cells()[static_cast<size_t>(axis)] >= 4 * slabCells;
-  if (parallel) {
-    for (int round = 0; round < 2; ++round) {
-      const int shift = round == 0 ? 0 : slabCells / 2;
-      runPhase(slabCells, shift, 0);
-      runPhase(slabCells, shift, 1);
+  auto runSchedule = [&] {
+    if (parallel) {
+      for (int round = 0; round < 2; ++round) {
+        const int shift = round == 0 ? 0 : slabCells / 2;
+        runPhase(slabCells, shift, 0);
+        runPhase(slabCells, shift, 1);
+      }
     }
+    runPhase(0, 0, 0);
+  };
+  runSchedule();
+  // Final sweeps: every edge left gets another try (their neighbourhoods
+  // changed since they were refused), while that still removes triangles.
+  for (int sweep = 0; sweep < options.finalSweeps; ++sweep) {
+    if (options.targetTriangles > 0 && mesh.liveTriangles() <= options.targetTriangles) break;
+    const int64_t before = stats.collapsesAccepted;
+    pending = allEdges(mesh);
+    runSchedule();
+    ++stats.sweeps;
+    if (stats.collapsesAccepted == before) break;
   }
-  runPhase(0, 0, 0);
   progress.end();
 
   surface = compactInInputOrder(mesh, order, inputIds, result.vertexMap);

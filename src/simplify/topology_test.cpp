@@ -16,16 +16,21 @@ bool runsFromTo(const std::array<int32_t, 3>& tri, int32_t a, int32_t b) {
   return false;
 }
 
+// (std::array's == compiles to a memcmp call here.)
+bool sameLabels(const std::array<int32_t, 2>& x, const std::array<int32_t, 2>& y) {
+  return x[0] == y[0] && x[1] == y[1];
+}
+
 EdgeKind kindOfEdgeTriangles(const EditableMesh& mesh, int32_t a, int32_t b, const int32_t* triangles, int count) {
   if (count == 2) {
     const int32_t t0 = triangles[0], t1 = triangles[1];
-    if (mesh.labels(t0) != mesh.labels(t1)) return EdgeKind::kOther;
+    if (!sameLabels(mesh.labels(t0), mesh.labels(t1))) return EdgeKind::kOther;
     if (runsFromTo(mesh.triangle(t0), a, b) == runsFromTo(mesh.triangle(t1), a, b)) return EdgeKind::kOther;
     return EdgeKind::kManifold;
   }
   if (count == 3) {
     const auto &l0 = mesh.labels(triangles[0]), &l1 = mesh.labels(triangles[1]), &l2 = mesh.labels(triangles[2]);
-    if (l0 == l1 || l1 == l2 || l0 == l2) return EdgeKind::kOther;
+    if (sameLabels(l0, l1) || sameLabels(l1, l2) || sameLabels(l0, l2)) return EdgeKind::kOther;
     return EdgeKind::kCurve;
   }
   return EdgeKind::kOther;
@@ -66,7 +71,13 @@ void collectNeighbours(const EditableMesh& mesh, int32_t v, std::vector<Neighbou
       if (w != v) out.push_back({w, 1});
     }
   });
-  std::sort(out.begin(), out.end(), [](const Neighbour& x, const Neighbour& y) { return x.vertex < y.vertex; });
+  // Insertion sort: a star has a few dozen entries at most.
+  for (size_t i = 1; i < out.size(); ++i) {
+    const Neighbour item = out[i];
+    size_t j = i;
+    for (; j > 0 && out[j - 1].vertex > item.vertex; --j) out[j] = out[j - 1];
+    out[j] = item;
+  }
   size_t n = 0;
   for (size_t i = 0; i < out.size(); ++i) {
     if (n > 0 && out[n - 1].vertex == out[i].vertex) {
@@ -130,9 +141,14 @@ VertexKind classifyVertex(const EditableMesh& mesh, int32_t v, TopologyScratch& 
 void curveNeighbours(const EditableMesh& mesh, int32_t v, std::vector<Neighbour>& scratch, std::vector<int32_t>& out) {
   out.clear();
   collectNeighbours(mesh, v, scratch);
-  std::vector<int32_t> triangles;
   for (const Neighbour& n : scratch) {
-    if (n.triangles == 3 && classifyEdge(mesh, v, n.vertex, triangles) == EdgeKind::kCurve) out.push_back(n.vertex);
+    if (n.triangles != 3) continue;
+    int32_t triangles[3];
+    int count = 0;
+    mesh.forEachTriangle(v, [&](int32_t t) {
+      if (count < 3 && contains(mesh.triangle(t), n.vertex)) triangles[count++] = t;
+    });
+    if (kindOfEdgeTriangles(mesh, v, n.vertex, triangles, count) == EdgeKind::kCurve) out.push_back(n.vertex);
   }
 }
 

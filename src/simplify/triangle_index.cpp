@@ -47,6 +47,18 @@ void TriangleIndex::remove(int32_t triangle, const Vec3& lo, const Vec3& hi) {
   }
 }
 
+void TriangleIndex::move(int32_t triangle, const Vec3& oldLo, const Vec3& oldHi, const Vec3& newLo,
+                         const Vec3& newHi) {
+  bool same = true;
+  for (int a = 0; a < 3 && same; ++a) {
+    same = cellCoordinate(oldLo[a], a) == cellCoordinate(newLo[a], a) &&
+           cellCoordinate(oldHi[a], a) == cellCoordinate(newHi[a], a);
+  }
+  if (same) return;
+  remove(triangle, oldLo, oldHi);
+  insert(triangle, newLo, newHi);
+}
+
 void TriangleIndex::query(const Vec3& lo, const Vec3& hi, std::vector<int32_t>& out) const {
   const int64_t x0 = cellCoordinate(lo[0], 0), x1 = cellCoordinate(hi[0], 0);
   const int64_t y0 = cellCoordinate(lo[1], 1), y1 = cellCoordinate(hi[1], 1);

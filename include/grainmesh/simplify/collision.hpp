@@ -88,8 +88,11 @@ struct CollisionCounters {
 
 // Reusable buffers, one per thread.
 struct CollisionScratch {
-  std::vector<int8_t> sides;
+  // Per domain vertex of the query's box: a code of certain sides (see
+  // collision.cpp), the point, and the plane determinants with error bounds.
+  std::vector<uint8_t> codes;
   std::vector<Vec3> points;
+  std::vector<std::array<double, 8>> terms;
   CollisionCounters counters;
 };
 

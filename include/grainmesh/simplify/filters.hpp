@@ -30,6 +30,13 @@ class PlaneFilter {
     coefficient_ = {std::fabs(uyvz) + std::fabs(uzvy), std::fabs(uzvx) + std::fabs(uxvz),
                     std::fabs(uxvy) + std::fabs(uyvx)};
   }
+  // The determinant at p and a bound on its error.
+  void evaluate(const Vec3& p, double& det, double& bound) const {
+    const double wx = p[0] - origin_[0], wy = p[1] - origin_[1], wz = p[2] - origin_[2];
+    det = normal_[0] * wx + normal_[1] * wy + normal_[2] * wz;
+    bound = kBound * (coefficient_[0] * std::fabs(wx) + coefficient_[1] * std::fabs(wy) + coefficient_[2] * std::fabs(wz));
+  }
+  static int signOf(double det, double bound) { return det > bound ? 1 : (-det > bound ? -1 : 0); }
   // +1 / -1 when the sign is certain, 0 when it may be zero.
   int side(const Vec3& p) const {
     const double wx = p[0] - origin_[0], wy = p[1] - origin_[1], wz = p[2] - origin_[2];
@@ -61,6 +68,21 @@ class PlaneFilter {
  private:
   Vec3 origin_{}, normal_{}, coefficient_{};
 };
+
+// orient3d(a, b, c, d) from a plain double evaluation when its error bound
+// (Shewchuk's, kOrient3dErrorBound) allows: +1 / -1 certain, 0 undecided.
+inline int orient3dFiltered(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& d) {
+  const double ux = b[0] - a[0], uy = b[1] - a[1], uz = b[2] - a[2];
+  const double vx = c[0] - a[0], vy = c[1] - a[1], vz = c[2] - a[2];
+  const double wx = d[0] - a[0], wy = d[1] - a[1], wz = d[2] - a[2];
+  const double vywz = vy * wz, vzwy = vz * wy, vzwx = vz * wx, vxwz = vx * wz, vxwy = vx * wy, vywx = vy * wx;
+  const double det = ux * (vywz - vzwy) + uy * (vzwx - vxwz) + uz * (vxwy - vywx);
+  const double permanent = std::fabs(ux) * (std::fabs(vywz) + std::fabs(vzwy)) +
+                           std::fabs(uy) * (std::fabs(vzwx) + std::fabs(vxwz)) +
+                           std::fabs(uz) * (std::fabs(vxwy) + std::fabs(vywx));
+  const double bound = kOrient3dErrorBound * permanent;
+  return det > bound ? 1 : (-det > bound ? -1 : 0);
+}
 
 // A triangle's plane and, through each edge, a plane roughly perpendicular
 // to it: the triangle lies in the closed half-space on its third vertex's
@@ -104,6 +126,9 @@ class TriangleFilter {
     return false;
   }
   const PlaneFilter& plane() const { return plane_; }
+  const PlaneFilter& edgePlane(int e) const { return edges_[e]; }
+  // Side of the triangle's interior relative to edge plane e (0: unusable).
+  int insideSign(int e) const { return inside_[e]; }
 
  private:
   PlaneFilter plane_;

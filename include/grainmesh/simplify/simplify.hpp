@@ -16,12 +16,14 @@
 // well as the input did (0 violations in, 0 out).
 //
 // The loop: a priority queue of edges, shortest first; pop, test, collapse
-// (quadric placement, placement.hpp), smooth the vertices around the merged
-// one with the bilaplacian ("umbrella", Kobbelt et al.), each smoothing move
-// passing the same tests, and re-queue the edges around everything that
-// changed. An edge refused stays out of the queue until its neighbourhood
-// changes; each accepted collapse re-queues a bounded number of edges, so the
-// loop ends, when no edge left can be removed without error.
+// (quadric placement, placement.hpp), smooth the merged vertex (and, as in
+// the paper, optionally its neighbours) with the bilaplacian ("umbrella",
+// Kobbelt et al.), each smoothing move passing the same tests, and re-queue
+// the edges whose length changed. An edge refused stays out of the queue
+// until an end moves; each accepted collapse re-queues a bounded number of
+// edges, so the loop ends. Then up to finalSweeps times every remaining edge
+// is queued again (neighbourhoods changed since the refusals), until a sweep
+// removes nothing.
 //
 // Parallelism (deterministic for any thread count): the domain is cut into
 // slabs of whole index cells along its longest axis; every other slab is
@@ -45,9 +47,9 @@ struct SimplifyOptions {
   // the merged vertex itself).
   bool smoothing = true;
   // Smooth the merged vertex's neighbours too (the paper), not just it. Off by
-  // default: with minSmoothingStep 0.3 it gives 216 instead of 244 inner
-  // triangles on the paper's sphere (Fig. 7: 242) and 280 instead of 284 on
-  // sphere-boxes, in about half the time (docs/benchmarks.md).
+  // default: about four times fewer smoothing moves (each costs as much as a
+  // collapse test) for a few percent more triangles on grain meshes, and
+  // fewer triangles on the sphere figure (216 inner vs 244).
   bool smoothNeighbours = false;
   // A smoothing move that fails is retried once at half the step (off: it
   // costs tests and gains nothing measurable).
@@ -55,6 +57,12 @@ struct SimplifyOptions {
   // Moves shorter than this fraction of the vertex's mean edge length are
   // not worth their tests and are skipped.
   double minSmoothingStep = 0.3;
+  // After a collapse, re-queue the edges around the merged vertex's
+  // neighbours too, not only its own (always on with smoothNeighbours).
+  bool requeueRing = false;
+  // When the queue runs dry, re-queue every remaining edge and run again, up
+  // to this many times while that still removes triangles.
+  int finalSweeps = 1;
   // When the paper's placement fails the tests, also try the edge midpoint
   // and both ends (manifold edges with both ends free, curve edges likewise).
   bool fallbackPlacements = true;
@@ -123,6 +131,7 @@ struct SimplifyStats {
   std::array<double, static_cast<int>(SimplifyTest::kCount)> testSeconds{};
   CollisionCounters collision;
   int phases = 0;
+  int sweeps = 0;  // final sweeps run
   int64_t serialCollapses = 0;  // accepted in the final serial pass
   TriangleQuality quality;
   double seconds = 0;

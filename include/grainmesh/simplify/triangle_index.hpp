@@ -29,8 +29,23 @@ class TriangleIndex {
   void insert(int32_t triangle, const Vec3& lo, const Vec3& hi);
   // `lo`, `hi`: the box it was inserted with.
   void remove(int32_t triangle, const Vec3& lo, const Vec3& hi);
+  // Re-lists a triangle whose box changed from [oldLo, oldHi] to [newLo,
+  // newHi]; nothing to do when both meet the same cells.
+  void move(int32_t triangle, const Vec3& oldLo, const Vec3& oldHi, const Vec3& newLo, const Vec3& newHi);
   // Appends the triangles listed in the cells the box meets (with repeats).
   void query(const Vec3& lo, const Vec3& hi, std::vector<int32_t>& out) const;
+  // Calls visit(triangle) for each of them (with repeats).
+  template <class Visit>
+  void forEach(const Vec3& lo, const Vec3& hi, Visit&& visit) const {
+    const int64_t x0 = cellCoordinate(lo[0], 0), x1 = cellCoordinate(hi[0], 0);
+    const int64_t y0 = cellCoordinate(lo[1], 1), y1 = cellCoordinate(hi[1], 1);
+    const int64_t z0 = cellCoordinate(lo[2], 2), z1 = cellCoordinate(hi[2], 2);
+    for (int64_t z = z0; z <= z1; ++z)
+      for (int64_t y = y0; y <= y1; ++y)
+        for (int64_t x = x0; x <= x1; ++x) {
+          for (int32_t t : lists_[cellIndex(x, y, z)]) visit(t);
+        }
+  }
   int64_t entryCount() const;
 
  private:
