@@ -80,6 +80,8 @@ const std::vector<ConfigKey>& Config::schema() {
        "Also smooth the merged vertex's neighbours after every collapse (the paper)."),
       key("simplify", "min_smoothing_step", T::kFloat, "0.3",
        "Skip smoothing moves shorter than this fraction of the mean edge length.", {}, 0.0, {}),
+      key("simplify", "final_sweeps", T::kInt, "1",
+       "When the queue runs dry, re-queue every remaining edge and run again, up to this many times.", {}, 0, 100),
       key("simplify", "per_facet", T::kBool, "true",
        "Simplify each facet alone first (hooks locked), then the glued whole surface."),
       key("simplify", "chunk_layers", T::kInt, "8", "Cube layers extracted at a time by the per-facet stage.", {}, 1,
