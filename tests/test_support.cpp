@@ -35,6 +35,18 @@ CommandResult runCli(const std::string& args, const std::string& shellPrefix) {
   return result;
 }
 
+MemoryVolume synthVolume(SynthShape shape, Dims dims, int64_t grains, uint64_t seed) {
+  SynthOptions options;
+  options.shape = shape;
+  options.dims = dims;
+  options.optical = false;
+  options.seed = seed;
+  if (grains > 0) options.grains = grains;
+  MemoryVolume volume(synthHeader(options));
+  synthesize(options, volume, nullptr);
+  return volume;
+}
+
 std::filesystem::path sharedDataFile(const std::string& name) {
   const std::filesystem::path path = std::filesystem::path(GRAINMESH_SHARED_DATA) / name;
   return std::filesystem::exists(path) ? path : std::filesystem::path{};

@@ -1,7 +1,11 @@
 #pragma once
 // Shared helpers for the test suite: scratch folders, running the CLI, data paths.
+#include <cstdint>
 #include <filesystem>
 #include <string>
+
+#include "grainmesh/io/memory_volume.hpp"
+#include "grainmesh/volume/synth.hpp"
 
 namespace grainmesh::testing {
 
@@ -24,6 +28,10 @@ struct CommandResult {
 // Runs the grainmesh CLI with `args` (shell-quoted by the caller) through
 // /bin/sh; `shellPrefix` runs first in the same shell (e.g. "ulimit -f 64;").
 CommandResult runCli(const std::string& args, const std::string& shellPrefix = "");
+
+// The ground truth of a synthetic shape (labels only) in memory; grains and
+// seed matter for voronoi (0 grains: the generator's default).
+MemoryVolume synthVolume(SynthShape shape, Dims dims, int64_t grains = 0, uint64_t seed = 1);
 
 // ../shared/data/NAME, or empty if the shared folder is absent.
 std::filesystem::path sharedDataFile(const std::string& name);

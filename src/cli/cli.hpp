@@ -55,3 +55,14 @@ void addConfigOptions(CLI::App& command, ConfigOptions& options);
 Config resolveConfig(const ConfigOptions& options);
 
 }  // namespace grainmesh::cli
+
+#include "grainmesh/io/volume_io.hpp"
+
+namespace grainmesh::cli {
+
+// Read options for the labels of a surface command's volume: no grey guide;
+// `--dataset` names the HDF5 labels dataset, or for a .dream3d file the
+// FeatureIds path (the HDF5 default "/labels" keeps DREAM.3D's default).
+VolumeReadOptions labelsOnlyReadOptions(const std::string& volumePath, const std::string& dataset);
+
+}  // namespace grainmesh::cli

@@ -12,6 +12,17 @@ void addConfigOptions(CLI::App& command, ConfigOptions& options) {
   command.add_option("--set", options.assignments, "Override a key: section.key=value (repeatable)");
 }
 
+VolumeReadOptions labelsOnlyReadOptions(const std::string& volumePath, const std::string& dataset) {
+  VolumeReadOptions readOptions;
+  readOptions.readOptical = false;
+  if (formatFromPath(volumePath) == VolumeFormat::kDream3d) {
+    if (dataset != "/labels") readOptions.dream3dFeatureIds = dataset;
+  } else {
+    readOptions.labelsDataset = dataset;
+  }
+  return readOptions;
+}
+
 Config resolveConfig(const ConfigOptions& options) {
   Config config = options.file.empty() ? Config() : Config::load(options.file);
   for (const std::string& assignment : options.assignments) config.set(assignment);

@@ -60,13 +60,7 @@ bool floatKeepsLattice(const VolumeHeader& header) {
 
 void run(const ExtractArguments& arguments, const GlobalOptions& global) {
   const auto start = std::chrono::steady_clock::now();
-  VolumeReadOptions readOptions;
-  readOptions.readOptical = false;
-  if (formatFromPath(arguments.volume) == VolumeFormat::kDream3d) {
-    if (arguments.dataset != "/labels") readOptions.dream3dFeatureIds = arguments.dataset;
-  } else {
-    readOptions.labelsDataset = arguments.dataset;
-  }
+  const VolumeReadOptions readOptions = labelsOnlyReadOptions(arguments.volume, arguments.dataset);
   auto reader = openVolumeReader(arguments.volume, readOptions);
   const VolumeHeader header = reader->header();
   const Dims dims = header.dims;

@@ -70,13 +70,7 @@ void logStats(const SimplifyStats& stats) {
 
 void run(const SimplifyArguments& arguments, const GlobalOptions& global) {
   const auto start = std::chrono::steady_clock::now();
-  VolumeReadOptions readOptions;
-  readOptions.readOptical = false;
-  if (formatFromPath(arguments.volume) == VolumeFormat::kDream3d) {
-    if (arguments.dataset != "/labels") readOptions.dream3dFeatureIds = arguments.dataset;
-  } else {
-    readOptions.labelsDataset = arguments.dataset;
-  }
+  const VolumeReadOptions readOptions = labelsOnlyReadOptions(arguments.volume, arguments.dataset);
   DomainLabels domain;
   {
     auto reader = openVolumeReader(arguments.volume, readOptions);

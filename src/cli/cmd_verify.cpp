@@ -24,13 +24,7 @@ struct VerifyArguments {
 };
 
 void run(const VerifyArguments& arguments, GlobalOptions& global) {
-  VolumeReadOptions readOptions;
-  readOptions.readOptical = false;
-  if (formatFromPath(arguments.volume) == VolumeFormat::kDream3d) {
-    if (arguments.dataset != "/labels") readOptions.dream3dFeatureIds = arguments.dataset;
-  } else {
-    readOptions.labelsDataset = arguments.dataset;
-  }
+  const VolumeReadOptions readOptions = labelsOnlyReadOptions(arguments.volume, arguments.dataset);
   auto reader = openVolumeReader(arguments.volume, readOptions);
   const SurfaceMesh mesh = readPlyMesh(arguments.mesh);
   SurfaceMesh reference;

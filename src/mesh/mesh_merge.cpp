@@ -1,28 +1,45 @@
 #include "grainmesh/mesh/mesh_merge.hpp"
 
 #include <stdexcept>
-#include <unordered_map>
+#include <vector>
 
 namespace grainmesh {
 
-void appendMeshMergingIds(SurfaceMesh& mesh, const SurfaceMesh& piece) {
-  if (mesh.vertexIds.size() != mesh.vertices.size() || piece.vertexIds.size() != piece.vertices.size()) {
+MeshMerger::MeshMerger(SurfaceMesh& mesh) : mesh_(mesh) {
+  if (mesh.vertexIds.size() != mesh.vertices.size()) {
+    throw std::invalid_argument("MeshMerger: the mesh needs one id per vertex");
+  }
+  indexOfId_.reserve(mesh.vertexIds.size());
+  for (size_t v = 0; v < mesh.vertexIds.size(); ++v) indexOfId_.emplace(mesh.vertexIds[v], static_cast<int32_t>(v));
+}
+
+int32_t MeshMerger::addVertex(uint64_t id, const Vec3& position, bool* inserted) {
+  auto [it, isNew] = indexOfId_.try_emplace(id, static_cast<int32_t>(mesh_.vertices.size()));
+  if (isNew) {
+    mesh_.vertices.push_back(position);
+    mesh_.vertexIds.push_back(id);
+  }
+  if (inserted) *inserted = isNew;
+  return it->second;
+}
+
+void MeshMerger::append(const SurfaceMesh& piece) {
+  if (piece.vertexIds.size() != piece.vertices.size()) {
     throw std::invalid_argument("appendMeshMergingIds: both meshes need one id per vertex");
   }
-  std::unordered_map<uint64_t, int32_t> indexOfId;
-  indexOfId.reserve(mesh.vertexIds.size());
-  for (size_t v = 0; v < mesh.vertexIds.size(); ++v) indexOfId.emplace(mesh.vertexIds[v], static_cast<int32_t>(v));
   std::vector<int32_t> remap(piece.vertices.size());
-  for (size_t v = 0; v < piece.vertices.size(); ++v) {
-    auto [it, inserted] = indexOfId.emplace(piece.vertexIds[v], static_cast<int32_t>(mesh.vertices.size()));
-    if (inserted) {
-      mesh.vertices.push_back(piece.vertices[v]);
-      mesh.vertexIds.push_back(piece.vertexIds[v]);
-    }
-    remap[v] = it->second;
+  for (size_t v = 0; v < piece.vertices.size(); ++v) remap[v] = addVertex(piece.vertexIds[v], piece.vertices[v]);
+  for (const auto& triangle : piece.triangles) {
+    mesh_.triangles.push_back({remap[triangle[0]], remap[triangle[1]], remap[triangle[2]]});
   }
-  for (const auto& triangle : piece.triangles) mesh.triangles.push_back({remap[triangle[0]], remap[triangle[1]], remap[triangle[2]]});
-  mesh.triangleLabels.insert(mesh.triangleLabels.end(), piece.triangleLabels.begin(), piece.triangleLabels.end());
+  mesh_.triangleLabels.insert(mesh_.triangleLabels.end(), piece.triangleLabels.begin(), piece.triangleLabels.end());
+}
+
+void appendMeshMergingIds(SurfaceMesh& mesh, const SurfaceMesh& piece) {
+  if (mesh.vertexIds.size() != mesh.vertices.size()) {
+    throw std::invalid_argument("appendMeshMergingIds: both meshes need one id per vertex");
+  }
+  MeshMerger(mesh).append(piece);
 }
 
 }  // namespace grainmesh

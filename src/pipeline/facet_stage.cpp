@@ -11,6 +11,7 @@
 #include "grainmesh/errors.hpp"
 #include "grainmesh/extract/midpoint_surface.hpp"
 #include "grainmesh/extract/tet_domain.hpp"
+#include "grainmesh/mesh/mesh_merge.hpp"
 #include "grainmesh/simplify/collision.hpp"
 
 namespace grainmesh {
@@ -26,19 +27,32 @@ uint64_t pairKey(const std::array<int32_t, 2>& labels) {
 
 // The triangles of one facet seen so far, with its own vertex numbering.
 struct OpenFacet {
+  OpenFacet() = default;
+  OpenFacet(const OpenFacet&) = delete;  // the merger refers to this facet's mesh
   SurfaceMesh mesh;
   std::vector<uint8_t> hookFlags;
-  std::unordered_map<uint64_t, int32_t> localOfId;
+  MeshMerger merger{mesh};
 };
 
-std::vector<uint8_t> hookFlagsOf(const SurfaceMesh& mesh, const VolumeHeader& header) {
-  std::vector<uint8_t> tripleVertex(mesh.vertices.size());
-  for (size_t v = 0; v < mesh.vertices.size(); ++v) tripleVertex[v] = isTripleLineVertex(header, mesh.vertexIds[v]);
+bool isTripleLineVertex(const SurfaceVertexLattice& lattice, uint64_t vertexId) {
+  return surfaceVertexKind(lattice.point(vertexId)) != SurfaceVertexKind::kEdgeMidpoint;
+}
+
+std::vector<uint8_t> tripleLineVertexFlags(const SurfaceMesh& mesh, const SurfaceVertexLattice& lattice) {
+  std::vector<uint8_t> flags(mesh.vertices.size());
+  for (size_t v = 0; v < mesh.vertices.size(); ++v) flags[v] = isTripleLineVertex(lattice, mesh.vertexIds[v]);
+  return flags;
+}
+
+// A hook is a triangle with a vertex on a triple line or at a quad point.
+uint8_t isHook(const std::array<int32_t, 3>& triangle, const std::vector<uint8_t>& tripleVertex) {
+  return tripleVertex[triangle[0]] | tripleVertex[triangle[1]] | tripleVertex[triangle[2]];
+}
+
+std::vector<uint8_t> hookFlagsOf(const SurfaceMesh& mesh, const SurfaceVertexLattice& lattice) {
+  const std::vector<uint8_t> tripleVertex = tripleLineVertexFlags(mesh, lattice);
   std::vector<uint8_t> flags(mesh.triangles.size());
-  for (size_t t = 0; t < mesh.triangles.size(); ++t) {
-    const auto& tri = mesh.triangles[t];
-    flags[t] = tripleVertex[tri[0]] | tripleVertex[tri[1]] | tripleVertex[tri[2]];
-  }
+  for (size_t t = 0; t < mesh.triangles.size(); ++t) flags[t] = isHook(mesh.triangles[t], tripleVertex);
   return flags;
 }
 
@@ -66,23 +80,14 @@ DomainLabels loadWindow(VolumeReader& volume, int64_t z0, int64_t z1) {
 }  // namespace
 
 bool isTripleLineVertex(const VolumeHeader& header, uint64_t vertexId) {
-  // Ids are lattice points (tet_domain.hpp); the lattice depends only on the
-  // dims, so one per header is cheap enough to build per query batch, but
-  // cache the last one.
-  thread_local Dims cachedDims{};
-  thread_local std::optional<SurfaceVertexLattice> lattice;
-  if (!lattice || cachedDims.nx != header.dims.nx || cachedDims.ny != header.dims.ny ||
-      cachedDims.nz != header.dims.nz) {
-    lattice.emplace(header);
-    cachedDims = header.dims;
-  }
-  return surfaceVertexKind(lattice->point(vertexId)) != SurfaceVertexKind::kEdgeMidpoint;
+  return isTripleLineVertex(SurfaceVertexLattice(header), vertexId);
 }
 
 FacetStageStats runFacetStage(VolumeReader& volume, const FacetIndex& index, FacetStore& store,
                               const FacetStageOptions& options, ProgressSink& progress) {
   const auto start = Clock::now();
   const VolumeHeader& header = volume.header();
+  const SurfaceVertexLattice lattice(header);  // vertex ids -> generating element
   const int64_t nz = header.dims.nz;
   if (options.chunkLayers < 1) throw ConfigError("simplify.chunk_layers must be >= 1");
   FacetStageStats stats;
@@ -154,7 +159,7 @@ FacetStageStats runFacetStage(VolumeReader& volume, const FacetIndex& index, Fac
           simplifyOptions.timeTests = false;
           const SimplifyResult result = simplifySurface(facet.mesh, *domain, simplifyOptions);
           collapses[i] = result.stats.collapsesAccepted;
-          facet.hookFlags = hookFlagsOf(facet.mesh, header);
+          facet.hookFlags = hookFlagsOf(facet.mesh, lattice);
         }
         record.mesh = std::move(facet.mesh);
         record.hookFlags = std::move(facet.hookFlags);
@@ -198,8 +203,7 @@ FacetStageStats runFacetStage(VolumeReader& volume, const FacetIndex& index, Fac
       extractOptions.layerEnd = layerEnd;
       ExtractResult piece = extractMidpointSurface(volume, extractOptions);
       const SurfaceMesh& mesh = piece.mesh;
-      std::vector<uint8_t> tripleVertex(mesh.vertices.size());
-      for (size_t v = 0; v < mesh.vertices.size(); ++v) tripleVertex[v] = isTripleLineVertex(header, mesh.vertexIds[v]);
+      const std::vector<uint8_t> tripleVertex = tripleLineVertexFlags(mesh, lattice);
       for (size_t t = 0; t < mesh.triangles.size(); ++t) {
         const auto found = facetOfPair.find(pairKey(mesh.triangleLabels[t]));
         if (found == facetOfPair.end()) {
@@ -212,18 +216,11 @@ FacetStageStats runFacetStage(VolumeReader& volume, const FacetIndex& index, Fac
         std::array<int32_t, 3> local{};
         for (int c = 0; c < 3; ++c) {
           const int32_t v = mesh.triangles[t][c];
-          auto [it, inserted] =
-              facet.localOfId.try_emplace(mesh.vertexIds[v], static_cast<int32_t>(facet.mesh.vertices.size()));
-          if (inserted) {
-            facet.mesh.vertices.push_back(mesh.vertices[v]);
-            facet.mesh.vertexIds.push_back(mesh.vertexIds[v]);
-          }
-          local[c] = it->second;
+          local[c] = facet.merger.addVertex(mesh.vertexIds[v], mesh.vertices[v]);
         }
         facet.mesh.triangles.push_back(local);
         facet.mesh.triangleLabels.push_back(mesh.triangleLabels[t]);
-        facet.hookFlags.push_back(tripleVertex[mesh.triangles[t][0]] | tripleVertex[mesh.triangles[t][1]] |
-                                  tripleVertex[mesh.triangles[t][2]]);
+        facet.hookFlags.push_back(isHook(mesh.triangles[t], tripleVertex));
         ++openTriangles;
       }
       stats.extractSeconds += since(extractStart);
@@ -248,24 +245,20 @@ FacetStageStats runFacetStage(VolumeReader& volume, const FacetIndex& index, Fac
 SurfaceMesh glueFacets(const FacetStore& store, GlueStats* stats) {
   const auto start = Clock::now();
   SurfaceMesh glued;
-  std::unordered_map<uint64_t, int32_t> indexOfId;
+  MeshMerger merger(glued);
   int64_t facets = 0, shared = 0;
   store.forEach([&](int64_t facetId, const FacetRecord& record) {
     const SurfaceMesh& mesh = record.mesh;
     std::vector<int32_t> remap(mesh.vertices.size());
     for (size_t v = 0; v < mesh.vertices.size(); ++v) {
-      auto [it, inserted] = indexOfId.try_emplace(mesh.vertexIds[v], static_cast<int32_t>(glued.vertices.size()));
-      if (inserted) {
-        glued.vertices.push_back(mesh.vertices[v]);
-        glued.vertexIds.push_back(mesh.vertexIds[v]);
-      } else {
-        ++shared;
-        if (glued.vertices[it->second] != mesh.vertices[v]) {
-          throw InputError(fmt::format("glue: facet {} moved shared vertex {} (a hook vertex must stay fixed)", facetId,
-                                       mesh.vertexIds[v]));
-        }
+      bool inserted = false;
+      remap[v] = merger.addVertex(mesh.vertexIds[v], mesh.vertices[v], &inserted);
+      if (inserted) continue;
+      ++shared;
+      if (glued.vertices[remap[v]] != mesh.vertices[v]) {
+        throw InputError(fmt::format("glue: facet {} moved shared vertex {} (a hook vertex must stay fixed)", facetId,
+                                     mesh.vertexIds[v]));
       }
-      remap[v] = it->second;
     }
     for (const auto& tri : mesh.triangles) glued.triangles.push_back({remap[tri[0]], remap[tri[1]], remap[tri[2]]});
     glued.triangleLabels.insert(glued.triangleLabels.end(), mesh.triangleLabels.begin(), mesh.triangleLabels.end());

@@ -9,20 +9,12 @@
 #include "grainmesh/extract/midpoint_surface.hpp"
 #include "grainmesh/io/memory_volume.hpp"
 #include "grainmesh/volume/synth.hpp"
+#include "test_support.hpp"
 
 namespace grainmesh {
 namespace {
 
-MemoryVolume synthVolume(SynthShape shape, Dims dims, int64_t grains) {
-  SynthOptions options;
-  options.shape = shape;
-  options.dims = dims;
-  options.grains = grains;
-  options.optical = false;
-  MemoryVolume volume(synthHeader(options));
-  synthesize(options, volume, nullptr);
-  return volume;
-}
+using testing::synthVolume;
 
 TEST(FacetIndex, TwoBoxesHaveThreePairsAndTheirExtents) {
   VolumeHeader header;

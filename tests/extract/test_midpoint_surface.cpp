@@ -492,15 +492,7 @@ TEST(MidpointSurface, RejectsUnknownLabelsAndBadLayerRanges) {
 namespace grainmesh {
 namespace {
 
-MemoryVolume synthVolume(SynthShape shape, Dims dims) {
-  SynthOptions options;
-  options.shape = shape;
-  options.dims = dims;
-  options.optical = false;
-  MemoryVolume volume(synthHeader(options));
-  synthesize(options, volume, nullptr);
-  return volume;
-}
+using testing::synthVolume;
 
 TEST(MidpointSurface, SynthSphereBoxesHasThePapersTopology) {
   MemoryVolume volume = synthVolume(SynthShape::kSphereBoxes, {24, 24, 24});

@@ -38,15 +38,7 @@ SurfaceMesh twoTetrahedra() {
   return mesh;
 }
 
-MemoryVolume synthVolume(SynthShape shape, Dims dims) {
-  SynthOptions options;
-  options.shape = shape;
-  options.dims = dims;
-  options.optical = false;
-  MemoryVolume volume(synthHeader(options));
-  synthesize(options, volume, nullptr);
-  return volume;
-}
+using testing::synthVolume;
 
 SurfaceMesh sphereBoxesSurface(int64_t n) {
   MemoryVolume volume = synthVolume(SynthShape::kSphereBoxes, {n, n, n});

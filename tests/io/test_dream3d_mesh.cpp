@@ -34,12 +34,7 @@ SurfaceMesh twoTetrahedra() {
 }
 
 SurfaceMesh sphereBoxesSurface(int64_t n) {
-  SynthOptions options;
-  options.shape = SynthShape::kSphereBoxes;
-  options.dims = {n, n, n};
-  options.optical = false;
-  MemoryVolume volume(synthHeader(options));
-  synthesize(options, volume, nullptr);
+  MemoryVolume volume = testing::synthVolume(SynthShape::kSphereBoxes, {n, n, n});
   return extractMidpointSurface(volume).mesh;
 }
 

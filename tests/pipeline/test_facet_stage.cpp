@@ -17,14 +17,7 @@ namespace grainmesh {
 namespace {
 
 MemoryVolume voronoi(Dims dims, int64_t grains, uint64_t seed) {
-  SynthOptions options;
-  options.dims = dims;
-  options.grains = grains;
-  options.seed = seed;
-  options.optical = false;
-  MemoryVolume volume(synthHeader(options));
-  synthesize(options, volume, nullptr);
-  return volume;
+  return testing::synthVolume(SynthShape::kVoronoi, dims, grains, seed);
 }
 
 // Triangles as sorted triples of vertex ids with labels: a numbering-free key.

@@ -18,16 +18,7 @@
 namespace grainmesh {
 namespace {
 
-MemoryVolume synthVolume(SynthShape shape, Dims dims, int64_t grains = 0) {
-  SynthOptions options;
-  options.shape = shape;
-  options.dims = dims;
-  options.optical = false;
-  if (grains > 0) options.grains = grains;
-  MemoryVolume volume(synthHeader(options));
-  synthesize(options, volume, nullptr);
-  return volume;
-}
+using testing::synthVolume;
 
 void expectSeparates(MemoryVolume& volume, const SurfaceMesh& mesh) {
   const VerifyReport report = verifyMesh(volume, mesh, VerifyOptions{});
