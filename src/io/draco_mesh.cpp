@@ -29,6 +29,7 @@
 #include <vector>
 
 #include "grainmesh/errors.hpp"
+#include "io/validate.hpp"
 #include "grainmesh/util/atomic_file.hpp"
 #include "grainmesh/volume/volume_header.hpp"
 
@@ -99,32 +100,8 @@ void checkWritable(const std::filesystem::path& path, const SurfaceMesh& mesh) {
   // Draco 1.5.5 cannot round-trip a mesh without faces (edgebreaker refuses
   // it, the sequential coder writes a file its decoder rejects).
   if (mesh.triangles.empty()) throw Error(what + ": the mesh has no triangles (Draco cannot store an empty mesh)");
-  if (mesh.triangleLabels.size() != mesh.triangles.size()) {
-    throw Error(fmt::format("{}: {} triangles but {} label pairs", what, mesh.triangles.size(),
-                            mesh.triangleLabels.size()));
-  }
-  if (mesh.vertices.size() > static_cast<size_t>(std::numeric_limits<int32_t>::max()) ||
-      mesh.triangles.size() > static_cast<size_t>(std::numeric_limits<int32_t>::max() / 3)) {
-    throw Error(fmt::format("{}: {} vertices / {} triangles exceed the int32 range", what, mesh.vertices.size(),
-                            mesh.triangles.size()));
-  }
-  for (size_t v = 0; v < mesh.vertices.size(); ++v) {
-    for (double c : mesh.vertices[v]) {
-      if (!std::isfinite(c)) throw Error(fmt::format("{}: vertex {} has a non-finite coordinate", what, v));
-    }
-  }
-  const auto vertexCount = static_cast<int64_t>(mesh.vertices.size());
+  detail::checkMeshWritable(mesh, what, {.finiteVertices = true});
   for (size_t t = 0; t < mesh.triangles.size(); ++t) {
-    for (int32_t v : mesh.triangles[t]) {
-      if (v < 0 || v >= vertexCount) {
-        throw Error(fmt::format("{}: triangle {} has vertex index {} outside [0, {})", what, t, v, vertexCount));
-      }
-    }
-    const LabelPair& labels = mesh.triangleLabels[t];
-    if (!(labels[0] < labels[1]) || labels[0] < kVoidLabel) {
-      throw Error(fmt::format("{}: triangle {} has labels ({}, {}), expected -1 <= label0 < label1", what, t,
-                              labels[0], labels[1]));
-    }
     // Edgebreaker silently drops triangles with two equal corner positions.
     const auto& [a, b, c] = mesh.triangles[t];
     const auto& p = mesh.vertices;

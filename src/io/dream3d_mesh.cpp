@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "grainmesh/errors.hpp"
+#include "io/validate.hpp"
 #include "grainmesh/mesh/topology.hpp"
 #include "grainmesh/util/atomic_file.hpp"
 #include "grainmesh/volume/volume_header.hpp"
@@ -153,29 +154,7 @@ void checkOptions(const Dream3dMeshWriteOptions& options) {
 
 void checkWritable(const std::filesystem::path& path, const SurfaceMesh& mesh) {
   const std::string what = "cannot write DREAM.3D mesh " + path.string();
-  if (mesh.triangleLabels.size() != mesh.triangles.size()) {
-    throw Error(fmt::format("{}: {} triangles but {} label pairs", what, mesh.triangles.size(),
-                            mesh.triangleLabels.size()));
-  }
-  if (mesh.vertices.size() > static_cast<size_t>(std::numeric_limits<int32_t>::max())) {
-    throw Error(fmt::format("{}: {} vertices exceed the int32 range", what, mesh.vertices.size()));
-  }
-  for (size_t v = 0; v < mesh.vertices.size(); ++v)
-    for (double c : mesh.vertices[v])
-      if (!std::isfinite(c)) throw Error(fmt::format("{}: vertex {} has a non-finite coordinate", what, v));
-  const auto vertexCount = static_cast<int64_t>(mesh.vertices.size());
-  for (size_t t = 0; t < mesh.triangles.size(); ++t) {
-    for (int32_t v : mesh.triangles[t]) {
-      if (v < 0 || v >= vertexCount) {
-        throw Error(fmt::format("{}: triangle {} has vertex index {} outside [0, {})", what, t, v, vertexCount));
-      }
-    }
-    const auto& labels = mesh.triangleLabels[t];
-    if (!(labels[0] < labels[1]) || labels[0] < kVoidLabel) {
-      throw Error(fmt::format("{}: triangle {} has labels ({}, {}), expected -1 <= label0 < label1", what, t,
-                              labels[0], labels[1]));
-    }
-  }
+  detail::checkMeshWritable(mesh, what, {.finiteVertices = true});
 }
 
 std::string xmlEscape(const std::string& text) {

@@ -46,7 +46,9 @@ bool linkExists(hid_t file, const std::string& path) {
   while (start <= path.size()) {
     size_t end = path.find('/', start);
     if (end == std::string::npos) end = path.size();
-    partial += "/" + path.substr(start, end - start);
+    // append(), not "/" + substr(): gcc 12 warns falsely (-Wrestrict) on the latter.
+    partial.push_back('/');
+    partial.append(path, start, end - start);
     if (H5Lexists(file, partial.c_str(), H5P_DEFAULT) <= 0) return false;
     start = end + 1;
   }

@@ -18,6 +18,7 @@
 #include <vector>
 
 #include "grainmesh/errors.hpp"
+#include "io/validate.hpp"
 #include "grainmesh/util/atomic_file.hpp"
 #include "grainmesh/volume/volume_header.hpp"
 
@@ -26,29 +27,7 @@ namespace {
 
 // ---------------------------------------------------------------- writing
 
-void checkWritable(const SurfaceMesh& mesh) {
-  if (mesh.triangleLabels.size() != mesh.triangles.size()) {
-    throw Error(fmt::format("cannot write PLY: {} triangles but {} label pairs", mesh.triangles.size(),
-                            mesh.triangleLabels.size()));
-  }
-  if (mesh.vertices.size() > static_cast<size_t>(std::numeric_limits<int32_t>::max())) {
-    throw Error(fmt::format("cannot write PLY: {} vertices exceed the int index range", mesh.vertices.size()));
-  }
-  const auto vertexCount = static_cast<int64_t>(mesh.vertices.size());
-  for (size_t t = 0; t < mesh.triangles.size(); ++t) {
-    for (int32_t v : mesh.triangles[t]) {
-      if (v < 0 || v >= vertexCount) {
-        throw Error(fmt::format("cannot write PLY: triangle {} has vertex index {} outside [0, {})", t, v,
-                                vertexCount));
-      }
-    }
-    const auto& labels = mesh.triangleLabels[t];
-    if (!(labels[0] < labels[1]) || labels[0] < kVoidLabel) {
-      throw Error(fmt::format("cannot write PLY: triangle {} has labels ({}, {}), expected -1 <= label0 < label1",
-                              t, labels[0], labels[1]));
-    }
-  }
-}
+void checkWritable(const SurfaceMesh& mesh) { detail::checkMeshWritable(mesh, "cannot write PLY"); }
 
 class FileSink {
  public:

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include <fmt/format.h>
 
@@ -81,6 +82,38 @@ SliceKind classifySlice(const std::string& source, int64_t z, std::span<const in
       "{}: slice {} is partly segmented (voxel x={}, y={} is -2 among {} labelled voxels); "
       "a slice is either fully segmented or all -2",
       source, z, first % nx, first / nx, static_cast<int64_t>(labels.size()) - unknown));
+}
+
+void checkMeshWritable(const SurfaceMesh& mesh, const std::string& what, const MeshWriteChecks& checks) {
+  if (mesh.triangleLabels.size() != mesh.triangles.size()) {
+    throw Error(fmt::format("{}: {} triangles but {} label pairs", what, mesh.triangles.size(),
+                            mesh.triangleLabels.size()));
+  }
+  if (mesh.vertices.size() > static_cast<size_t>(std::numeric_limits<int32_t>::max()) ||
+      mesh.triangles.size() > static_cast<size_t>(std::numeric_limits<int32_t>::max() / 3)) {
+    throw Error(fmt::format("{}: {} vertices / {} triangles exceed the int32 range", what, mesh.vertices.size(),
+                            mesh.triangles.size()));
+  }
+  if (checks.finiteVertices) {
+    for (size_t v = 0; v < mesh.vertices.size(); ++v) {
+      for (double c : mesh.vertices[v]) {
+        if (!std::isfinite(c)) throw Error(fmt::format("{}: vertex {} has a non-finite coordinate", what, v));
+      }
+    }
+  }
+  const auto vertexCount = static_cast<int64_t>(mesh.vertices.size());
+  for (size_t t = 0; t < mesh.triangles.size(); ++t) {
+    for (int32_t v : mesh.triangles[t]) {
+      if (v < 0 || v >= vertexCount) {
+        throw Error(fmt::format("{}: triangle {} has vertex index {} outside [0, {})", what, t, v, vertexCount));
+      }
+    }
+    const auto& labels = mesh.triangleLabels[t];
+    if (!(labels[0] < labels[1]) || labels[0] < kVoidLabel) {
+      throw Error(fmt::format("{}: triangle {} has labels ({}, {}), expected -1 <= label0 < label1", what, t,
+                              labels[0], labels[1]));
+    }
+  }
 }
 
 }  // namespace grainmesh::detail

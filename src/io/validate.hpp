@@ -5,6 +5,7 @@
 #include <string>
 #include <vector>
 
+#include "grainmesh/mesh/surface_mesh.hpp"
 #include "grainmesh/volume/volume_header.hpp"
 
 namespace grainmesh::detail {
@@ -27,5 +28,14 @@ void validateGreySlice(const std::string& source, int64_t z, std::span<const flo
 // known, or mixed (an error).
 enum class SliceKind { kKnown, kUnknown };
 SliceKind classifySlice(const std::string& source, int64_t z, std::span<const int32_t> labels, int64_t nx);
+
+struct MeshWriteChecks {
+  bool finiteVertices = false;  // also reject non-finite coordinates
+};
+
+// What every mesh writer needs before it writes anything: one label pair per
+// triangle, vertex indices in range and within int32, label0 < label1 with
+// label0 >= -1. Throws Error("<what>: ...").
+void checkMeshWritable(const SurfaceMesh& mesh, const std::string& what, const MeshWriteChecks& checks = {});
 
 }  // namespace grainmesh::detail
