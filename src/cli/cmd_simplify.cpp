@@ -32,6 +32,7 @@ struct SimplifyArguments {
   bool requeueRing = false;
   int finalSweeps = SimplifyOptions{}.finalSweeps;
   double minStep = SimplifyOptions{}.minSmoothingStep;
+  double minQuality = SimplifyOptions{}.minTriangleQuality;
 };
 
 double secondsSince(std::chrono::steady_clock::time_point start) {
@@ -89,6 +90,7 @@ void run(const SimplifyArguments& arguments, const GlobalOptions& global) {
   options.requeueRing = arguments.requeueRing;
   options.finalSweeps = arguments.finalSweeps;
   options.minSmoothingStep = arguments.minStep;
+  options.minTriangleQuality = arguments.minQuality;
   options.slabCells = arguments.serial ? 0 : arguments.slabCells;
   auto progress = makeProgressSink(global);
   const SimplifyResult result = simplifySurface(mesh, domain, options, *progress);
@@ -131,6 +133,10 @@ void setup(CLI::App& app, GlobalOptions& global) {
                       "Skip smoothing moves shorter than this fraction of the mean edge length")
       ->capture_default_str()
       ->check(CLI::NonNegativeNumber);
+  command->add_option("--min-quality", arguments->minQuality,
+                      "Refuse modifications that leave a triangle below this shape quality (1 equilateral, 0 off)")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 1.0));
   command->add_flag("--no-smoothing", arguments->noSmoothing, "Collapse only, no bilaplacian smoothing");
   command->add_flag("--no-fallbacks", arguments->noFallbacks,
                     "Only the paper's placement (no midpoint/endpoint retries)");

@@ -29,6 +29,7 @@ SimplifyOptions simplifyOptionsFromConfig(const Config& config) {
   options.smoothNeighbours = config.getBool("simplify.smooth_neighbours");
   options.fallbackPlacements = config.getBool("simplify.fallback_placements");
   options.minSmoothingStep = config.getFloat("simplify.min_smoothing_step");
+  options.minTriangleQuality = config.getFloat("simplify.min_triangle_quality");
   options.finalSweeps = static_cast<int>(config.getInt("simplify.final_sweeps"));
   return options;
 }

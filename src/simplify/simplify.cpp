@@ -568,6 +568,22 @@ SimplifyTest Worker::test(const Modification& m) {
     return false;
   });
   if (inverted) return SimplifyTest::kInversion;
+  // Shape: no changed triangle may end up below the quality floor unless it
+  // already was and does not get worse (slivers help no user, and a floor
+  // that refused existing slivers would freeze their neighbourhoods).
+  if (s_.options.minTriangleQuality > 0) {
+    for (size_t i = 0; i < m.triangles.size(); ++i) {
+      if (!m.changed[i]) continue;
+      const auto& oldTri = mesh_.triangle(m.triangles[i]);
+      const auto& tri = m.corners[i];
+      const double newQuality =
+          triangleShapeQuality(newPosition(m, tri[0]), newPosition(m, tri[1]), newPosition(m, tri[2]));
+      if (newQuality >= s_.options.minTriangleQuality) continue;
+      const double oldQuality = triangleShapeQuality(oldPosition(m, oldTri[0]), oldPosition(m, oldTri[1]),
+                                                     oldPosition(m, oldTri[2]));
+      if (newQuality < oldQuality) return SimplifyTest::kQuality;
+    }
+  }
   const bool segmentLeaves = timed(SimplifyTest::kEdgeSegment, [&] {
     for (const auto& segment : m.segments) {
       if (segmentLeavesEdgeTetrahedra(domain, newPosition(m, segment[0]), newPosition(m, segment[1]), collision)) {
@@ -1092,12 +1108,22 @@ std::string_view simplifyTestName(SimplifyTest test) {
     case SimplifyTest::kTopology: return "topology";
     case SimplifyTest::kDomainBox: return "domain box";
     case SimplifyTest::kInversion: return "inversion";
+    case SimplifyTest::kQuality: return "triangle quality";
     case SimplifyTest::kEdgeSegment: return "boundary-edge segment";
     case SimplifyTest::kSweptVertex: return "swept vertex";
     case SimplifyTest::kInterior: return "interior element";
     case SimplifyTest::kSelfIntersection: return "self-intersection";
     default: return "?";
   }
+}
+
+double triangleShapeQuality(const Vec3& a, const Vec3& b, const Vec3& c) {
+  const Vec3 ab = sub(b, a), ac = sub(c, a), bc = sub(c, b);
+  const double squaredEdges = dot(ab, ab) + dot(ac, ac) + dot(bc, bc);
+  if (!(squaredEdges > 0)) return 0;
+  const Vec3 n = cross(ab, ac);
+  // 4 sqrt(3) * area, area = |n| / 2.
+  return 2.0 * std::sqrt(3.0) * std::sqrt(dot(n, n)) / squaredEdges;
 }
 
 TriangleQuality measureTriangleQuality(const SurfaceMesh& mesh) {

@@ -3,6 +3,8 @@
 #include "grainmesh/simplify/simplify.hpp"
 
 #include <gtest/gtest.h>
+#include <algorithm>
+#include <cmath>
 #include <tbb/global_control.h>
 
 #include "grainmesh/errors.hpp"
@@ -61,6 +63,51 @@ TEST(Simplify, ThreeRegionsWithBoundaryEdgesAndVertices) {
     ASSERT_GE(out, 0);
   }
   expectSeparates(volume, mesh);
+}
+
+double lowestShapeQuality(const SurfaceMesh& mesh) {
+  double lowest = 1;
+  for (const auto& tri : mesh.triangles) {
+    lowest = std::min(lowest, triangleShapeQuality(mesh.vertices[static_cast<size_t>(tri[0])],
+                                                   mesh.vertices[static_cast<size_t>(tri[1])],
+                                                   mesh.vertices[static_cast<size_t>(tri[2])]));
+  }
+  return lowest;
+}
+
+TEST(Simplify, ShapeQualityIsOneForEquilateralAndSmallForNeedles) {
+  EXPECT_NEAR(triangleShapeQuality({0, 0, 0}, {1, 0, 0}, {0.5, std::sqrt(3.0) / 2, 0}), 1.0, 1e-12);
+  // Right isosceles: 4 sqrt(3) * 0.5 / (1 + 1 + 2).
+  EXPECT_NEAR(triangleShapeQuality({0, 0, 0}, {1, 0, 0}, {0, 1, 0}), std::sqrt(3.0) / 2, 1e-12);
+  const double apex = 1.0 * M_PI / 180;  // 1 degree needle
+  const double needle = triangleShapeQuality({0, 0, 0}, {10, 0, 0}, {10 * std::cos(apex), 10 * std::sin(apex), 0});
+  EXPECT_NEAR(needle, std::sqrt(3.0) * std::sin(apex), 1e-3);
+  EXPECT_EQ(triangleShapeQuality({0, 0, 0}, {1, 1, 1}, {2, 2, 2}), 0.0);
+}
+
+TEST(Simplify, QualityFloorKeepsSliversOut) {
+  MemoryVolume volume = synthVolume(SynthShape::kSphereBoxes, {24, 24, 24});
+  const SurfaceMesh midpoint = extractMidpointSurface(volume).mesh;
+  const DomainLabels domain = DomainLabels::fromVolume(volume);
+  const double inputLowest = lowestShapeQuality(midpoint);
+  SimplifyOptions floorOptions;
+  floorOptions.minTriangleQuality = 0.2;
+  SurfaceMesh withFloor = midpoint;
+  const SimplifyResult floored = simplifySurface(withFloor, domain, floorOptions);
+  // By induction over modifications: no triangle ends below the floor unless
+  // it descends from a worse one.
+  EXPECT_GE(lowestShapeQuality(withFloor), std::min(0.2, inputLowest));
+  EXPECT_GT(floored.stats.collapseRefusals[static_cast<int>(SimplifyTest::kQuality)] +
+                floored.stats.moveRefusals[static_cast<int>(SimplifyTest::kQuality)],
+            0);
+  expectSeparates(volume, withFloor);
+  SimplifyOptions noFloor;
+  noFloor.minTriangleQuality = 0;
+  SurfaceMesh without = midpoint;
+  simplifySurface(without, domain, noFloor);
+  EXPECT_LT(lowestShapeQuality(without), 0.2);
+  // The floor costs little reduction.
+  EXPECT_LT(withFloor.triangles.size(), without.triangles.size() * 12 / 10);
 }
 
 TEST(Simplify, LockedTrianglesAndVerticesStayPut) {

@@ -66,6 +66,11 @@ struct SimplifyOptions {
   // When the paper's placement fails the tests, also try the edge midpoint
   // and both ends (manifold edges with both ends free, curve edges likewise).
   bool fallbackPlacements = true;
+  // Shape floor: a modification may not leave a changed triangle with
+  // triangleShapeQuality below this unless that triangle was already below
+  // it and does not get worse (0 disables). 1 is equilateral; a needle
+  // with a 1 degree apex scores about 0.03.
+  double minTriangleQuality = 0.2;
   // Eigenvalues of the quadric below this fraction of the largest are
   // treated as zero (placement.hpp).
   double quadricThreshold = 1e-3;
@@ -99,6 +104,7 @@ enum class SimplifyTest : int {
   kTopology,        // link condition
   kDomainBox,       // new position outside the loaded domain
   kInversion,       // normal flip or degenerate triangle
+  kQuality,         // a triangle below minTriangleQuality (and worse than before)
   kEdgeSegment,     // boundary-edge segment leaves edge/vertex-type tetrahedra
   kSweptVertex,     // a domain vertex in the swept region
   kInterior,        // triangle meets an interior-type domain element
@@ -151,6 +157,10 @@ struct SimplifyResult {
 // ConfigError for bad options.
 SimplifyResult simplifySurface(SurfaceMesh& mesh, const DomainLabels& domain, const SimplifyOptions& options = {},
                                ProgressSink& progress = nullProgress());
+
+// 4 sqrt(3) area / (sum of squared edge lengths): 1 for an equilateral
+// triangle, 0 for a degenerate one; about sqrt(3) sin(angle) for a needle.
+double triangleShapeQuality(const Vec3& a, const Vec3& b, const Vec3& c);
 
 // Triangle quality of a mesh (degenerate triangles count with angle 0).
 TriangleQuality measureTriangleQuality(const SurfaceMesh& mesh);
