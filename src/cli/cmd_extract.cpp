@@ -10,12 +10,15 @@
 #include <limits>
 #include <ctime>
 
+#include <nlohmann/json.hpp>
+
 #include "cli/cli.hpp"
 #include "grainmesh/extract/facet_table.hpp"
 #include "grainmesh/extract/midpoint_surface.hpp"
 #include "grainmesh/io/ply_mesh.hpp"
 #include "grainmesh/io/volume_io.hpp"
 #include "grainmesh/mesh/topology.hpp"
+#include "grainmesh/util/atomic_file.hpp"
 #include "grainmesh/util/memory.hpp"
 
 namespace grainmesh::cli {
@@ -26,6 +29,7 @@ struct ExtractArguments {
   std::string output;
   std::string facets;
   std::string dataset = "/labels";
+  std::string reportJson;
   bool ascii = false;
   bool doublePrecision = false;
 };
@@ -121,6 +125,23 @@ void run(const ExtractArguments& arguments, const GlobalOptions& global) {
       arguments.facets.empty() ? defaultFacetTablePath(arguments.output) : std::filesystem::path(arguments.facets);
   writeFacetTable(facetPath, topology);
   spdlog::debug("writing: {}", cpuStep());
+  if (!arguments.reportJson.empty()) {
+    const nlohmann::json report = {
+        {"volume", arguments.volume},
+        {"output", arguments.output},
+        {"dims", {dims.nx, dims.ny, dims.nz}},
+        {"triangles", extracted.mesh.triangleCount()},
+        {"vertices", extracted.mesh.vertexCount()},
+        {"extract_seconds", stats.seconds},
+        {"triangles_per_second", stats.seconds > 0 ? static_cast<double>(stats.triangles) / stats.seconds : 0.0},
+        {"facets", topology.facets.size()},
+        {"boundary_edges", topology.boundaryEdges.size()},
+        {"boundary_vertices", topology.boundaryVertices.size()},
+        {"topology_property_holds", checks.propertyHolds()},
+        {"total_seconds", secondsSince(start)},
+        {"peak_memory_bytes", peakResidentBytes()}};
+    writeFileAtomically(arguments.reportJson, report.dump(2) + "\n");
+  }
   spdlog::info("wrote {} and {} ({:.2f} s); total {:.2f} s, peak memory {}", arguments.output, facetPath.string(),
                secondsSince(writeStart), secondsSince(start), formatBytes(peakResidentBytes()));
 }
@@ -132,6 +153,7 @@ void setup(CLI::App& app, GlobalOptions& global) {
   command->add_option("-o,--output", arguments->output, "Output mesh (.ply)")->required();
   command->add_option("--facets", arguments->facets, "Facet table CSV (default: MESH.facets.csv beside the mesh)");
   command->add_option("--dataset", arguments->dataset, "HDF5 labels dataset (or DREAM.3D FeatureIds path)");
+  command->add_option("--report-json", arguments->reportJson, "Write counts and timings as JSON here");
   command->add_flag("--ascii", arguments->ascii, "Write ascii PLY instead of binary_little_endian");
   command->add_flag("--double", arguments->doublePrecision, "Write vertex coordinates as double instead of float");
   command->callback([arguments, &global] { run(*arguments, global); });

@@ -13,6 +13,7 @@
 #include <optional>
 
 #include "cli/cli.hpp"
+#include "grainmesh/util/atomic_file.hpp"
 #include "grainmesh/errors.hpp"
 #include "grainmesh/interpolate/accuracy.hpp"
 #include "grainmesh/interpolate/interpolate.hpp"
@@ -195,11 +196,7 @@ void run(InterpolateArguments& arguments, const GlobalOptions& global) {
     }
   }
 
-  if (!arguments.reportJson.empty()) {
-    std::ofstream file(arguments.reportJson);
-    file << report.dump(2) << "\n";
-    if (!file) throw ResourceError(fmt::format("{}: cannot write the report", arguments.reportJson));
-  }
+  if (!arguments.reportJson.empty()) writeFileAtomically(arguments.reportJson, report.dump(2) + "\n");
 }
 
 void setup(CLI::App& app, GlobalOptions& global) {

@@ -5,10 +5,13 @@
 
 #include <chrono>
 
+#include <nlohmann/json.hpp>
+
 #include "cli/cli.hpp"
 #include "grainmesh/io/ply_mesh.hpp"
 #include "grainmesh/io/volume_io.hpp"
 #include "grainmesh/simplify/simplify.hpp"
+#include "grainmesh/util/atomic_file.hpp"
 #include "grainmesh/util/memory.hpp"
 
 namespace grainmesh::cli {
@@ -19,6 +22,7 @@ struct SimplifyArguments {
   std::string mesh;
   std::string output;
   std::string dataset = "/labels";
+  std::string reportJson;
   bool noSmoothing = false;
   bool noFallbacks = false;
   bool serial = false;
@@ -69,6 +73,40 @@ void logStats(const SimplifyStats& stats) {
                q.minAngleDegrees, q.meanMinAngleDegrees, q.below10Degrees, q.maxAspectRatio);
 }
 
+nlohmann::json statsJson(const SimplifyStats& stats) {
+  nlohmann::json tests = nlohmann::json::object();
+  for (int i = 0; i < static_cast<int>(SimplifyTest::kCount); ++i) {
+    const auto k = static_cast<size_t>(i);
+    tests[std::string(simplifyTestName(static_cast<SimplifyTest>(i)))] = {
+        {"collapses_refused", stats.collapseRefusals[k]},
+        {"moves_refused", stats.moveRefusals[k]},
+        {"calls", stats.testCalls[k]},
+        {"seconds", stats.testSeconds[k]}};
+  }
+  const TriangleQuality& q = stats.quality;
+  return {{"input_triangles", stats.inputTriangles},
+          {"output_triangles", stats.outputTriangles},
+          {"input_inner_triangles", stats.inputInnerTriangles},
+          {"output_inner_triangles", stats.outputInnerTriangles},
+          {"input_vertices", stats.inputVertices},
+          {"output_vertices", stats.outputVertices},
+          {"collapses_tried", stats.collapsesTried},
+          {"collapses_accepted", stats.collapsesAccepted},
+          {"collapses_per_second", stats.collapsesPerSecond()},
+          {"placements_tried", stats.placementsTried},
+          {"moves_tried", stats.movesTried},
+          {"moves_accepted", stats.movesAccepted},
+          {"phases", stats.phases},
+          {"sweeps", stats.sweeps},
+          {"seconds", stats.seconds},
+          {"tests", tests},
+          {"quality",
+           {{"min_angle_degrees", q.minAngleDegrees},
+            {"mean_min_angle_degrees", q.meanMinAngleDegrees},
+            {"below_10_degrees", q.below10Degrees},
+            {"max_aspect_ratio", q.maxAspectRatio}}}};
+}
+
 void run(const SimplifyArguments& arguments, const GlobalOptions& global) {
   const auto start = std::chrono::steady_clock::now();
   const VolumeReadOptions readOptions = labelsOnlyReadOptions(arguments.volume, arguments.dataset);
@@ -101,6 +139,15 @@ void run(const SimplifyArguments& arguments, const GlobalOptions& global) {
       .encoding = arguments.ascii ? PlyEncoding::kAscii : PlyEncoding::kBinaryLittleEndian,
       .precision = arguments.floatPrecision ? PlyVertexPrecision::kFloat : PlyVertexPrecision::kDouble};
   writePlyMesh(arguments.output, mesh, plyOptions);
+  if (!arguments.reportJson.empty()) {
+    nlohmann::json report = statsJson(result.stats);
+    report["volume"] = arguments.volume;
+    report["input"] = arguments.mesh;
+    report["output"] = arguments.output;
+    report["total_seconds"] = secondsSince(start);
+    report["peak_memory_bytes"] = peakResidentBytes();
+    writeFileAtomically(arguments.reportJson, report.dump(2) + "\n");
+  }
   spdlog::info("wrote {}; total {:.2f} s, peak memory {}", arguments.output, secondsSince(start),
                formatBytes(peakResidentBytes()));
 }
@@ -114,6 +161,7 @@ void setup(CLI::App& app, GlobalOptions& global) {
   command->add_option("mesh", arguments->mesh, "Input mesh (.ply), e.g. from `grainmesh extract`")->required();
   command->add_option("-o,--output", arguments->output, "Output mesh (.ply)")->required();
   command->add_option("--dataset", arguments->dataset, "HDF5 labels dataset (or DREAM.3D FeatureIds path)");
+  command->add_option("--report-json", arguments->reportJson, "Write the statistics as JSON here");
   command->add_option("--target", arguments->target,
                       "Stop once at most this many triangles remain (default 0: remove all that can go)");
   command->add_option("--index-cell", arguments->indexCell, "Self-intersection index cell size in voxels (tuning)")

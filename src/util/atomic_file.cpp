@@ -3,6 +3,7 @@
 #include <unistd.h>
 
 #include <atomic>
+#include <fstream>
 #include <string>
 
 #include "grainmesh/errors.hpp"
@@ -17,8 +18,14 @@ AtomicOutputPath::AtomicOutputPath(std::filesystem::path finalPath) : final_(std
     throw ResourceError("cannot write " + final_.string() + ": folder " + directory.string() +
                         " does not exist");
   }
-  temporary_ = directory / ("." + final_.filename().string() + ".tmp-" + std::to_string(::getpid()) +
-                            "-" + std::to_string(counter++));
+  // Appended piece by piece: a chain of operator+ trips gcc 12's -Wrestrict false positive.
+  std::string name = ".";
+  name += final_.filename().string();
+  name += ".tmp-";
+  name += std::to_string(::getpid());
+  name += '-';
+  name += std::to_string(counter++);
+  temporary_ = directory / name;
 }
 
 AtomicOutputPath::~AtomicOutputPath() {
@@ -33,6 +40,17 @@ void AtomicOutputPath::commit() {
   std::filesystem::rename(temporary_, final_, ec);
   if (ec) throw ResourceError("cannot move " + temporary_.string() + " to " + final_.string() + ": " + ec.message());
   committed_ = true;
+}
+
+void writeFileAtomically(const std::filesystem::path& path, std::string_view contents) {
+  AtomicOutputPath output(path);
+  {
+    std::ofstream stream(output.temporaryPath(), std::ios::binary);
+    stream.write(contents.data(), static_cast<std::streamsize>(contents.size()));
+    stream.flush();
+    if (!stream) throw ResourceError("cannot write " + path.string() + " (disk full?)");
+  }
+  output.commit();
 }
 
 }  // namespace grainmesh

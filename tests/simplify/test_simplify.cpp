@@ -3,6 +3,8 @@
 #include "grainmesh/simplify/simplify.hpp"
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+#include <fstream>
 #include <algorithm>
 #include <cmath>
 #include <tbb/global_control.h>
@@ -197,10 +199,26 @@ TEST(Simplify, CommandLineWritesAVerifiedMesh) {
   const auto mid = dir / "mid.ply";
   const auto out = dir / "out.ply";
   ASSERT_EQ(testing::runCli("synth sphere --size 12x12x12 --no-optical -o " + volume.string()).exitCode, 0);
-  ASSERT_EQ(testing::runCli("extract " + volume.string() + " -o " + mid.string()).exitCode, 0);
-  const auto simplified = testing::runCli("simplify " + volume.string() + " " + mid.string() + " -o " + out.string());
+  const auto extractJson = dir / "extract.json", simplifyJson = dir / "simplify.json";
+  ASSERT_EQ(testing::runCli("extract " + volume.string() + " -o " + mid.string() + " --report-json " +
+                            extractJson.string())
+                .exitCode,
+            0);
+  const auto simplified = testing::runCli("simplify " + volume.string() + " " + mid.string() + " -o " + out.string() +
+                                          " --report-json " + simplifyJson.string());
   ASSERT_EQ(simplified.exitCode, 0) << simplified.output;
   EXPECT_NE(simplified.output.find("collapses"), std::string::npos) << simplified.output;
+  // The JSON reports carry the counts of the meshes actually written.
+  const SurfaceMesh midMesh = readPlyMesh(mid), outMesh = readPlyMesh(out);
+  const nlohmann::json extractReport = nlohmann::json::parse(std::ifstream(extractJson));
+  EXPECT_EQ(extractReport["triangles"].get<int64_t>(), midMesh.triangleCount());
+  EXPECT_EQ(extractReport["facets"].get<int64_t>(), 2);  // ball / box, box / outside void
+  const nlohmann::json simplifyReport = nlohmann::json::parse(std::ifstream(simplifyJson));
+  EXPECT_EQ(simplifyReport["input_triangles"].get<int64_t>(), midMesh.triangleCount());
+  EXPECT_EQ(simplifyReport["output_triangles"].get<int64_t>(), outMesh.triangleCount());
+  EXPECT_EQ(simplifyReport["collapses_accepted"].get<int64_t>() * 2,
+            midMesh.triangleCount() - outMesh.triangleCount());
+  EXPECT_TRUE(simplifyReport["tests"].contains("triangle quality"));
   const auto verified = testing::runCli("verify " + volume.string() + " " + out.string());
   EXPECT_EQ(verified.exitCode, 0) << verified.output;
   // A mesh that does not belong to the volume is an input error (exit 3).

@@ -3,6 +3,7 @@
 // place on commit, so a failed run never leaves a truncated file under the
 // final name.
 #include <filesystem>
+#include <string_view>
 
 namespace grainmesh {
 
@@ -24,5 +25,9 @@ class AtomicOutputPath {
   std::filesystem::path temporary_;
   bool committed_ = false;
 };
+
+// Writes `contents` to `path` through an AtomicOutputPath. Throws
+// ResourceError when the folder is missing or the write fails (disk full).
+void writeFileAtomically(const std::filesystem::path& path, std::string_view contents);
 
 }  // namespace grainmesh
