@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Installs grainmesh's build and test dependencies from Debian 12 packages.
 # Idempotent: packages already present are skipped, so a second run is quick.
+# --bench also installs what the benchmark suite's plots and peers need.
 set -euo pipefail
 
 packages=(
@@ -12,6 +13,9 @@ packages=(
   libcli11-dev libtomlplusplus-dev libspdlog-dev libfmt-dev
   libtiff-dev libpng-dev nlohmann-json3-dev liblmdb-dev
 )
+if [ "${1:-}" = "--bench" ]; then
+  packages+=(python3 python3-matplotlib python3-h5py python3-vtk9 libmeshoptimizer-dev gzip)
+fi
 
 missing=()
 for pkg in "${packages[@]}"; do
