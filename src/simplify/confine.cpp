@@ -2,9 +2,11 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 
 #include "grainmesh/extract/tet_domain.hpp"
 #include "grainmesh/mesh/predicates.hpp"
+#include "grainmesh/simplify/filters.hpp"
 
 namespace grainmesh {
 
@@ -17,6 +19,35 @@ bool meetsTetrahedron(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3 (&
   static constexpr int kFaces[4][3] = {{1, 2, 3}, {0, 2, 3}, {0, 1, 3}, {0, 1, 2}};
   for (const auto& f : kFaces) {
     if (trianglesIntersect(a, b, c, t[f[0]], t[f[1]], t[f[2]])) return true;
+  }
+  return false;
+}
+
+// Some plane certainly separates the triangle from the tetrahedron strictly:
+// the triangle's own plane, a face plane of the tetrahedron, or the plane
+// through a triangle edge perpendicular to the triangle. Certain signs only
+// (filters.hpp), so a "true" is a proof of disjointness; the caller falls
+// back to the exact test otherwise.
+bool certainlyApart(const TriangleFilter& triangle, const Vec3 (&corners)[3], const Vec3 (&t)[4]) {
+  int first = triangle.side(t[0]);
+  if (first != 0) {
+    bool allSame = true;
+    for (int i = 1; i < 4 && allSame; ++i) allSame = triangle.side(t[i]) == first;
+    if (allSame) return true;
+  }
+  static constexpr int kFaces[4][4] = {{1, 2, 3, 0}, {0, 2, 3, 1}, {0, 1, 3, 2}, {0, 1, 2, 3}};
+  for (const auto& f : kFaces) {
+    const PlaneFilter face(t[f[0]], t[f[1]], t[f[2]]);
+    const int inside = face.side(t[f[3]]);
+    if (inside == 0) continue;
+    bool allOutside = true;
+    for (int i = 0; i < 3 && allOutside; ++i) allOutside = face.side(corners[i]) == -inside;
+    if (allOutside) return true;
+  }
+  for (int e = 0; e < 3; ++e) {
+    bool allOutside = true;
+    for (int i = 0; i < 4 && allOutside; ++i) allOutside = triangle.outside(e, t[i]);
+    if (allOutside) return true;
   }
   return false;
 }
@@ -40,6 +71,8 @@ bool triangleMeetsForeignTetrahedron(const DomainLabels& domain, const Vec3& a, 
     const int64_t begin = domain.cubeBegin()[axis], end = domain.cubeEnd()[axis];
     if (first[axis] < begin || last[axis] > end - 1) return true;
   }
+  const Vec3 corners[3] = {a, b, c};
+  std::optional<TriangleFilter> filter;  // built at the first tetrahedron that needs it
   for (int64_t z = first[2]; z <= last[2]; ++z) {
     for (int64_t y = first[1]; y <= last[1]; ++y) {
       for (int64_t x = first[0]; x <= last[0]; ++x) {
@@ -72,6 +105,8 @@ bool triangleMeetsForeignTetrahedron(const DomainLabels& domain, const Vec3& a, 
             separated = thi < lo[axis] || tlo > hi[axis];
           }
           if (separated) continue;
+          if (!filter) filter.emplace(a, b, c);
+          if (certainlyApart(*filter, corners, points)) continue;
           if (meetsTetrahedron(a, b, c, points)) return true;
         }
       }

@@ -1187,10 +1187,29 @@ SimplifyResult simplifySurface(SurfaceMesh& surface, const DomainLabels& domain,
   const auto& spacing = domain.header().spacing;
   Vec3 boxMin{}, boxMax{};
   std::array<double, 3> cellSize{};
+  // The index spans the mesh's box (plus a cell), not the whole domain: a
+  // facet alone in a window of whole slices would otherwise allocate every
+  // slice's cells. Positions outside clamp to the border cells, and clamping
+  // keeps overlapping boxes overlapping, so queries stay complete.
+  Vec3 meshMin{}, meshMax{};
   for (int a = 0; a < 3; ++a) {
-    boxMin[a] = domain.coordinate(a, domain.cubeBegin()[a]);
-    boxMax[a] = domain.coordinate(a, domain.cubeEnd()[a]);
+    meshMin[a] = std::numeric_limits<double>::infinity();
+    meshMax[a] = -std::numeric_limits<double>::infinity();
+  }
+  for (int32_t v = 0; v < vertexCount; ++v) {
+    const Vec3& p = mesh.position(v);
+    for (int a = 0; a < 3; ++a) {
+      meshMin[a] = std::min(meshMin[a], p[a]);
+      meshMax[a] = std::max(meshMax[a], p[a]);
+    }
+  }
+  for (int a = 0; a < 3; ++a) {
     cellSize[a] = options.indexCellVoxels * spacing[a];
+    const double domainLo = domain.coordinate(a, domain.cubeBegin()[a]);
+    const double domainHi = domain.coordinate(a, domain.cubeEnd()[a]);
+    const double lo = std::min(domainLo, domainHi), hi = std::max(domainLo, domainHi);
+    boxMin[a] = vertexCount > 0 ? std::clamp(meshMin[a] - cellSize[a], lo, hi) : lo;
+    boxMax[a] = vertexCount > 0 ? std::clamp(meshMax[a] + cellSize[a], boxMin[a], hi) : hi;
   }
   Shared shared{mesh, domain, options, TriangleIndex(boxMin, boxMax, cellSize), {}, {}, {}, {}, {}};
   shared.progress = &progress;

@@ -2,6 +2,11 @@
 
 #include <gtest/gtest.h>
 
+#include <random>
+
+#include "grainmesh/extract/tet_domain.hpp"
+#include "grainmesh/mesh/predicates.hpp"
+
 namespace grainmesh {
 namespace {
 
@@ -50,6 +55,69 @@ TEST(Confine, LeavingTheLoadedDomainIsRefused) {
   for (int64_t z = 2; z < 6; ++z) window.setSlice(z, slice);
   EXPECT_FALSE(triangleMeetsForeignTetrahedron(window, {1.5, 1.2, 3.2}, {1.5, 1.8, 3.2}, {1.5, 1.2, 3.8}, {5, 6}));
   EXPECT_TRUE(triangleMeetsForeignTetrahedron(window, {1.5, 1.2, 0.5}, {1.5, 1.8, 3.2}, {1.5, 1.2, 3.8}, {5, 6}));
+}
+
+// Reference: every tetrahedron of every cube with a foreign corner label,
+// exact predicates only, no culling.
+bool bruteForceMeetsForeign(const DomainLabels& domain, const Vec3& a, const Vec3& b, const Vec3& c,
+                            const std::array<int32_t, 2>& allowed) {
+  const Dims& d = domain.dims();
+  for (int64_t z = -1; z < d.nz; ++z)
+    for (int64_t y = -1; y < d.ny; ++y)
+      for (int64_t x = -1; x < d.nx; ++x)
+        for (const auto& tet : cubeTetrahedra(cubeParity(x, y, z))) {
+          Vec3 t[4];
+          bool foreign = false;
+          for (int i = 0; i < 4; ++i) {
+            const auto o = cubeCornerOffset(tet[i]);
+            const int32_t label = domain.label(x + o[0], y + o[1], z + o[2]);
+            foreign |= label != allowed[0] && label != allowed[1];
+            t[i] = domain.vertexPosition(x + o[0], y + o[1], z + o[2]);
+          }
+          if (!foreign) continue;
+          for (const Vec3* p : {&a, &b, &c}) {
+            if (locatePointInTetrahedron(*p, t[0], t[1], t[2], t[3]) != TetrahedronLocation::kOutside) return true;
+          }
+          static constexpr int kFaces[4][3] = {{1, 2, 3}, {0, 2, 3}, {0, 1, 3}, {0, 1, 2}};
+          for (const auto& f : kFaces) {
+            if (trianglesIntersect(a, b, c, t[f[0]], t[f[1]], t[f[2]])) return true;
+          }
+        }
+  return false;
+}
+
+TEST(Confine, AgreesWithBruteForceOnRandomTriangles) {
+  VolumeHeader header;
+  header.dims = {5, 5, 5};
+  DomainLabels domain(header);
+  std::mt19937 random(12345);
+  std::vector<int32_t> slice(25);
+  for (int64_t z = 0; z < 5; ++z) {
+    for (auto& label : slice) label = std::uniform_int_distribution<int32_t>(1, 40)(random) == 40 ? 3 : 1 + (z > 2);
+    domain.setSlice(z, slice);
+  }
+  // Corners on the half- and quarter-voxel lattice give the touching and
+  // coplanar cases the filters must leave to the exact test. All within the
+  // padded domain (leaving it is refused by design, which the reference
+  // does not model).
+  std::uniform_int_distribution<int> coordinate(3, 16);
+  int met = 0, apart = 0;
+  for (int trial = 0; trial < 3000; ++trial) {
+    Vec3 corners[3];
+    const int centre[3] = {coordinate(random), coordinate(random), coordinate(random)};
+    for (auto& corner : corners) {
+      for (int axis = 0; axis < 3; ++axis) {
+        corner[axis] = (centre[axis] + std::uniform_int_distribution<int>(-3, 3)(random)) / 4.0;
+      }
+    }
+    if (isDegenerateTriangle(corners[0], corners[1], corners[2])) continue;
+    const bool fast = triangleMeetsForeignTetrahedron(domain, corners[0], corners[1], corners[2], {1, 2});
+    const bool reference = bruteForceMeetsForeign(domain, corners[0], corners[1], corners[2], {1, 2});
+    ASSERT_EQ(fast, reference) << "trial " << trial;
+    (reference ? met : apart)++;
+  }
+  EXPECT_GT(met, 100);
+  EXPECT_GT(apart, 100);
 }
 
 }  // namespace
