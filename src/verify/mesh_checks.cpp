@@ -2,7 +2,6 @@
 
 #include <fmt/format.h>
 #include <tbb/blocked_range.h>
-#include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_sort.h>
 
@@ -12,6 +11,7 @@
 
 #include "grainmesh/errors.hpp"
 #include "grainmesh/mesh/predicates.hpp"
+#include "verify/fast_predicates.hpp"
 
 namespace grainmesh {
 namespace {
@@ -91,7 +91,7 @@ bool boxOverlaps(const SurfaceMesh& mesh, const Vec3& low, const Vec3& high, con
 
 // Exact test of a pair of non-degenerate triangles, allowing contact only at
 // the vertices they share by index.
-bool pairIntersects(const SurfaceMesh& mesh, const std::array<int32_t, 3>& s, const std::array<int32_t, 3>& t,
+bool pairIntersects(const verify_detail::ExactSigns& signs, const SurfaceMesh& mesh, const std::array<int32_t, 3>& s, const std::array<int32_t, 3>& t,
                     bool& duplicate) {
   duplicate = false;
   int shared = 0;
@@ -109,28 +109,30 @@ bool pairIntersects(const SurfaceMesh& mesh, const std::array<int32_t, 3>& s, co
     duplicate = true;
     return true;
   }
-  if (shared == 0) return trianglesIntersect(P[s[0]], P[s[1]], P[s[2]], P[t[0]], P[t[1]], P[t[2]]);
+  if (shared == 0) return signs.trianglesIntersectFast(P[s[0]], P[s[1]], P[s[2]], P[t[0]], P[t[1]], P[t[2]]);
   if (shared == 2) {
     int sOther = 0;
     while (sharedInS[sOther] >= 0) ++sOther;
     int tOther = 0;
     while (t[tOther] == s[(sOther + 1) % 3] || t[tOther] == s[(sOther + 2) % 3]) ++tOther;
-    return trianglesOverlapBeyondSharedEdge(P[s[(sOther + 1) % 3]], P[s[(sOther + 2) % 3]], P[s[sOther]],
-                                            P[t[tOther]]);
+    return signs.trianglesOverlapBeyondSharedEdgeFast(P[s[(sOther + 1) % 3]], P[s[(sOther + 2) % 3]], P[s[sOther]],
+                                                P[t[tOther]]);
   }
   int sShared = 0;
   while (sharedInS[sShared] < 0) ++sShared;
   const int tShared = sharedInS[sShared];
-  return trianglesOverlapBeyondSharedVertex(P[s[sShared]], P[s[(sShared + 1) % 3]], P[s[(sShared + 2) % 3]],
-                                            P[t[(tShared + 1) % 3]], P[t[(tShared + 2) % 3]]);
+  return signs.trianglesOverlapBeyondSharedVertexFast(P[s[sShared]], P[s[(sShared + 1) % 3]], P[s[(sShared + 2) % 3]],
+                                                P[t[(tShared + 1) % 3]], P[t[(tShared + 2) % 3]]);
 }
 
 std::vector<uint8_t> degenerateFlags(const SurfaceMesh& mesh) {
+  const auto signs = verify_detail::ExactSigns::forMesh(mesh);
   std::vector<uint8_t> flags(mesh.triangles.size());
   tbb::parallel_for(tbb::blocked_range<size_t>(0, mesh.triangles.size(), 8192), [&](const auto& range) {
     for (size_t t = range.begin(); t < range.end(); ++t) {
       const auto& v = mesh.triangles[t];
-      flags[t] = repeatsVertex(v) || isDegenerateTriangle(mesh.vertices[v[0]], mesh.vertices[v[1]], mesh.vertices[v[2]]);
+      flags[t] = repeatsVertex(v) || signs.isDegenerateTriangleFast(mesh.vertices[v[0]], mesh.vertices[v[1]],
+                                                                    mesh.vertices[v[2]]);
     }
   });
   return flags;
@@ -212,50 +214,67 @@ EdgeCheckStats checkEdges(const SurfaceMesh& mesh, const MeshCheckOptions& optio
 IntersectionStats checkSelfIntersections(const SurfaceMesh& mesh, const TriangleGrid& grid,
                                          const MeshCheckOptions& options) {
   const std::vector<uint8_t> degenerate = degenerateFlags(mesh);
-  const auto triangleCount = static_cast<int64_t>(mesh.triangles.size());
-  const int64_t chunks = (triangleCount + kChunk - 1) / kChunk;
+  // Triangles are visited cell by cell (each in the first cell that lists
+  // it), so the data of nearby triangles is in cache whatever the order of
+  // the triangle array; the counts are sums and the listed pairs the smallest
+  // ones, so the result does not depend on the visiting order.
+  const int64_t cellCount = grid.cells()[0] * grid.cells()[1] * grid.cells()[2];
+  constexpr int64_t kCellChunk = 4096;
+  const int64_t chunks = (cellCount + kCellChunk - 1) / kCellChunk;
   struct ChunkResult {
     int64_t candidates = 0, intersecting = 0, duplicates = 0;
     std::vector<TrianglePair> listed;
   };
+  auto pairLess = [](const TrianglePair& x, const TrianglePair& y) {
+    return x.first != y.first ? x.first < y.first : x.second < y.second;
+  };
+  // Keeps the `limit` smallest pairs of `pairs`, ascending.
+  auto keepSmallest = [&](std::vector<TrianglePair>& pairs, size_t limit) {
+    std::sort(pairs.begin(), pairs.end(), pairLess);
+    if (pairs.size() > limit) pairs.resize(limit);
+  };
   std::vector<ChunkResult> results(static_cast<size_t>(chunks));
-  // Per-thread mailbox: stamp[t] == s + 1 once t is a candidate of s.
-  tbb::enumerable_thread_specific<std::vector<int32_t>> stamps;
+  const auto signs = verify_detail::ExactSigns::forMesh(mesh);
   tbb::parallel_for(tbb::blocked_range<int64_t>(0, chunks, 1), [&](const auto& range) {
     std::vector<int64_t> cells;
     std::vector<int32_t> candidates;
-    std::vector<int32_t>& stamp = stamps.local();
-    if (stamp.size() != mesh.triangles.size()) stamp.assign(mesh.triangles.size(), 0);
     for (int64_t chunk = range.begin(); chunk < range.end(); ++chunk) {
       ChunkResult& result = results[chunk];
-      for (int64_t s = chunk * kChunk; s < std::min(triangleCount, (chunk + 1) * kChunk); ++s) {
-        if (degenerate[s]) continue;
-        const auto& corners = mesh.triangles[s];
-        Vec3 low, high;
-        for (int k = 0; k < 3; ++k) {
-          low[k] = std::min({mesh.vertices[corners[0]][k], mesh.vertices[corners[1]][k], mesh.vertices[corners[2]][k]});
-          high[k] = std::max({mesh.vertices[corners[0]][k], mesh.vertices[corners[1]][k], mesh.vertices[corners[2]][k]});
-        }
-        cells.clear();
-        grid.cellsOfTriangle(mesh, static_cast<int32_t>(s), cells);
-        candidates.clear();
-        for (int64_t cell : cells) {
-          for (int32_t t : grid.trianglesInCell(cell)) {
-            if (t <= s || stamp[t] == s + 1) continue;
-            stamp[t] = static_cast<int32_t>(s + 1);
-            if (!degenerate[t] && boxOverlaps(mesh, low, high, mesh.triangles[t])) candidates.push_back(t);
+      for (int64_t home = chunk * kCellChunk; home < std::min(cellCount, (chunk + 1) * kCellChunk); ++home) {
+        for (const int32_t s : grid.trianglesInCell(home)) {
+          if (degenerate[s]) continue;
+          cells.clear();
+          grid.cellsOfTriangle(mesh, s, cells);
+          if (cells.empty() || cells.front() != home) continue;  // visited in its first cell
+          const auto& corners = mesh.triangles[s];
+          Vec3 low, high;
+          for (int k = 0; k < 3; ++k) {
+            low[k] = std::min({mesh.vertices[corners[0]][k], mesh.vertices[corners[1]][k], mesh.vertices[corners[2]][k]});
+            high[k] = std::max({mesh.vertices[corners[0]][k], mesh.vertices[corners[1]][k], mesh.vertices[corners[2]][k]});
+          }
+          // Later triangles of the cells, each once (sort + unique: the
+          // lists are short, a per-triangle mailbox would be a cache miss).
+          candidates.clear();
+          for (int64_t cell : cells) {
+            const auto listed = grid.trianglesInCell(cell);
+            auto first = std::upper_bound(listed.begin(), listed.end(), s);
+            candidates.insert(candidates.end(), first, listed.end());
+          }
+          std::sort(candidates.begin(), candidates.end());
+          candidates.erase(std::unique(candidates.begin(), candidates.end()), candidates.end());
+          for (int32_t t : candidates) {
+            if (degenerate[t] || !boxOverlaps(mesh, low, high, mesh.triangles[t])) continue;
+            ++result.candidates;
+            bool duplicate = false;
+            if (!pairIntersects(signs, mesh, corners, mesh.triangles[t], duplicate)) continue;
+            ++result.intersecting;
+            result.duplicates += duplicate ? 1 : 0;
+            result.listed.push_back({s, t});
+            if (result.listed.size() > 2 * options.maxListed + 64) keepSmallest(result.listed, options.maxListed);
           }
         }
-        std::sort(candidates.begin(), candidates.end());
-        for (int32_t t : candidates) {
-          ++result.candidates;
-          bool duplicate = false;
-          if (!pairIntersects(mesh, corners, mesh.triangles[t], duplicate)) continue;
-          ++result.intersecting;
-          result.duplicates += duplicate ? 1 : 0;
-          if (result.listed.size() < options.maxListed) result.listed.push_back({static_cast<int32_t>(s), t});
-        }
       }
+      keepSmallest(result.listed, options.maxListed);
     }
   });
   IntersectionStats stats;
@@ -263,10 +282,9 @@ IntersectionStats checkSelfIntersections(const SurfaceMesh& mesh, const Triangle
     stats.candidatePairs += result.candidates;
     stats.intersectingPairs += result.intersecting;
     stats.duplicateTriangles += result.duplicates;
-    for (const TrianglePair& pair : result.listed) {
-      if (stats.listed.size() < options.maxListed) stats.listed.push_back(pair);
-    }
+    stats.listed.insert(stats.listed.end(), result.listed.begin(), result.listed.end());
   }
+  keepSmallest(stats.listed, options.maxListed);
   return stats;
 }
 
@@ -318,9 +336,7 @@ QualityStats measureQuality(const SurfaceMesh& mesh) {
   return stats;
 }
 
-MeshCheckStats checkMesh(const SurfaceMesh& mesh, const TriangleGrid& grid, const MeshCheckOptions& options) {
-  validateMeshIndices(mesh);
-  MeshCheckStats stats;
+void checkTriangles(const SurfaceMesh& mesh, const MeshCheckOptions& options, MeshCheckStats& stats) {
   const std::vector<uint8_t> degenerate = degenerateFlags(mesh);
   for (size_t t = 0; t < mesh.triangles.size(); ++t) {
     const auto& labels = mesh.triangleLabels[t];
@@ -333,6 +349,12 @@ MeshCheckStats checkMesh(const SurfaceMesh& mesh, const TriangleGrid& grid, cons
       if (stats.listedDegenerate.size() < options.maxListed) stats.listedDegenerate.push_back(static_cast<int32_t>(t));
     }
   }
+}
+
+MeshCheckStats checkMesh(const SurfaceMesh& mesh, const TriangleGrid& grid, const MeshCheckOptions& options) {
+  validateMeshIndices(mesh);
+  MeshCheckStats stats;
+  checkTriangles(mesh, options, stats);
   stats.edges = checkEdges(mesh, options);
   stats.intersections = checkSelfIntersections(mesh, grid, options);
   stats.quality = measureQuality(mesh);

@@ -6,12 +6,14 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <limits>
 
 #include "grainmesh/errors.hpp"
 #include "grainmesh/mesh/predicates.hpp"
+#include "verify/fast_predicates.hpp"
 
 namespace grainmesh {
 namespace {
@@ -56,12 +58,14 @@ inline int exactSign(const DeterminantEstimate& estimate, const Vec3& a, const V
 class RayCaster {
  public:
   RayCaster(const SurfaceMesh& mesh, const TriangleGrid& grid) : mesh_(mesh), grid_(grid) {
+    const auto signs = verify_detail::ExactSigns::forMesh(mesh);
     degenerate_.resize(mesh.triangles.size());
     tbb::parallel_for(tbb::blocked_range<size_t>(0, mesh.triangles.size(), 8192), [&](const auto& range) {
       for (size_t t = range.begin(); t < range.end(); ++t) {
         const auto& v = mesh.triangles[t];
         degenerate_[t] = v[0] == v[1] || v[1] == v[2] || v[0] == v[2] ||
-                         isDegenerateTriangle(mesh.vertices[v[0]], mesh.vertices[v[1]], mesh.vertices[v[2]]);
+                         signs.isDegenerateTriangleFast(mesh.vertices[v[0]], mesh.vertices[v[1]],
+                                                                 mesh.vertices[v[2]]);
       }
     });
     double diagonal = 0;
@@ -76,6 +80,8 @@ class RayCaster {
     initialLength_ = rayLength_;
     while (initialLength_ / 8 >= 4 * largestCell) initialLength_ /= 8;
   }
+
+  const std::vector<uint8_t>& degenerate() const { return degenerate_; }
 
   // The label seen from p, trying directions until one is not degenerate.
   int32_t labelSeen(const Vec3& p, int maxDirections, RayScratch& scratch, int& retries, int32_t& triangle) const {
@@ -311,10 +317,193 @@ class RayCaster {
   double initialLength_ = 1;  // rayLength_ / 8^k, at least four cells
 };
 
-struct RowResult {
-  int64_t checked = 0, unknown = 0, violations = 0, onSurface = 0, unresolved = 0, retries = 0, escaped = 0;
-  std::vector<SeparationViolation> listed;
+// The padded lattice of voxel centres: index i along axis k is the centre
+// origin[k] + i * spacing[k], for i in [begin[k], end[k]).
+struct Lattice {
+  std::array<int64_t, 3> begin{}, end{};
+  std::array<double, 3> origin{}, spacing{};
+
+  double centre(int k, int64_t i) const { return origin[k] + static_cast<double>(i) * spacing[k]; }
+  int64_t size(int k) const { return end[k] - begin[k]; }
+  // A range [lo, hi] of indices containing every lattice point whose centre
+  // lies in [low, high] (a superset, clamped to the lattice; lo > hi if empty).
+  void pointRange(int k, double low, double high, int64_t& lo, int64_t& hi) const {
+    lo = begin[k];
+    hi = end[k] - 1;
+    if (spacing[k] == 0) return;
+    const double u0 = (low - origin[k]) / spacing[k], u1 = (high - origin[k]) / spacing[k];
+    const double uLow = std::min(u0, u1), uHigh = std::max(u0, u1);
+    if (!std::isfinite(uLow) || !std::isfinite(uHigh)) return;
+    const double limit = 0x1p52;
+    lo = std::max(lo, static_cast<int64_t>(std::clamp(std::floor(uLow) - 1, -limit, limit)));
+    hi = std::min(hi, static_cast<int64_t>(std::clamp(std::ceil(uHigh) + 1, -limit, limit)));
+  }
 };
+
+// Bits of the blocked-edge flags of a voxel: bit k (0..2) when the lattice
+// segment to the next voxel along axis k meets a triangle, bit k + 3 for the
+// segment to the previous one.
+constexpr uint8_t kBlockedMask = 0x3f;
+
+// Marks the lattice segments that non-degenerate triangle `t` meets (closed
+// segment against closed triangle, exact) in `flags`, the voxels of slices
+// [z0, z1). A segment is marked exactly when it meets the triangle, except
+// for segments in the triangle's plane, which are tested like any segment.
+void markBlockedSegments(const verify_detail::ExactSigns& signs, const SurfaceMesh& mesh, int32_t t, const Lattice& lattice, int64_t z0, int64_t z1,
+                         std::vector<uint8_t>& flags) {
+  using namespace verify_detail;
+  const auto& corner = mesh.triangles[t];
+  const Vec3& A = mesh.vertices[corner[0]];
+  const Vec3& B = mesh.vertices[corner[1]];
+  const Vec3& C = mesh.vertices[corner[2]];
+  Vec3 low, high;
+  for (int k = 0; k < 3; ++k) {
+    low[k] = std::min({A[k], B[k], C[k]});
+    high[k] = std::max({A[k], B[k], C[k]});
+  }
+  const int64_t nx = lattice.size(0), ny = lattice.size(1);
+  auto mark = [&](const std::array<int64_t, 3>& v, int axis) {
+    // The segment from v to v + e_axis.
+    auto set = [&](const std::array<int64_t, 3>& w, uint8_t bit) {
+      if (w[2] < z0 || w[2] >= z1) return;
+      uint8_t& cell = flags[static_cast<size_t>(((w[2] - z0) * ny + (w[1] - lattice.begin[1])) * nx +
+                                                (w[0] - lattice.begin[0]))];
+      std::atomic_ref<uint8_t> flag(cell);
+      if ((flag.load(std::memory_order_relaxed) & bit) == 0) flag.fetch_or(bit, std::memory_order_relaxed);
+    };
+    set(v, static_cast<uint8_t>(1u << axis));
+    std::array<int64_t, 3> w = v;
+    ++w[axis];
+    set(w, static_cast<uint8_t>(1u << (axis + 3)));
+  };
+  for (int a = 0; a < 3; ++a) {
+    const int b = (a + 1) % 3, c = (a + 2) % 3;
+    int64_t bLo, bHi, cLo, cHi, aLo, aHi;
+    lattice.pointRange(b, low[b], high[b], bLo, bHi);
+    lattice.pointRange(c, low[c], high[c], cLo, cHi);
+    lattice.pointRange(a, low[a], high[a], aLo, aHi);
+    // Segments [i, i + 1] along a; along z only those with an end in the slab.
+    int64_t iLo = std::max(aLo - 1, lattice.begin[a]), iHi = std::min(aHi, lattice.end[a] - 2);
+    if (a == 2) {
+      iLo = std::max(iLo, z0 - 1);
+      iHi = std::min(iHi, z1 - 1);
+    } else if (b == 2) {
+      bLo = std::max(bLo, z0);
+      bHi = std::min(bHi, z1 - 1);
+    } else {
+      cLo = std::max(cLo, z0);
+      cHi = std::min(cHi, z1 - 1);
+    }
+    if (iLo > iHi) continue;
+    const Vec2 pa = projectDropping(A, a), pb = projectDropping(B, a), pc = projectDropping(C, a);
+    for (int64_t jb = bLo; jb <= bHi; ++jb) {
+      const double wb = lattice.centre(b, jb);
+      if (wb < low[b] || wb > high[b]) continue;
+      for (int64_t jc = cLo; jc <= cHi; ++jc) {
+        const double wc = lattice.centre(c, jc);
+        if (wc < low[c] || wc > high[c]) continue;
+        // The lattice line through (wb, wc) along a: does it meet the
+        // closed triangle? Decided in the projection along a.
+        Vec3 point{};
+        point[b] = wb;
+        point[c] = wc;
+        const Vec2 pp = projectDropping(point, a);
+        const int o1 = signs.orient2dFast(pa, pb, pp), o2 = signs.orient2dFast(pb, pc, pp);
+        if (o1 * o2 < 0) continue;
+        const int o3 = signs.orient2dFast(pc, pa, pp);
+        if ((o1 > 0 || o2 > 0 || o3 > 0) && (o1 < 0 || o2 < 0 || o3 < 0)) continue;
+        std::array<int64_t, 3> v{};
+        v[b] = jb;
+        v[c] = jc;
+        if (o1 == 0 && o2 == 0 && o3 == 0) {
+          // The triangle is parallel to a and the line lies in its plane.
+          for (int64_t i = iLo; i <= iHi; ++i) {
+            Vec3 p = point, q = point;
+            p[a] = lattice.centre(a, i);
+            q[a] = lattice.centre(a, i + 1);
+            if (std::max(p[a], q[a]) < low[a] || std::min(p[a], q[a]) > high[a]) continue;
+            if (!signs.segmentIntersectsTriangleFast(p, q, A, B, C)) continue;
+            v[a] = i;
+            mark(v, a);
+          }
+          continue;
+        }
+        // The line crosses the closed triangle at one point; a segment on
+        // the line contains it iff its ends are not strictly on one side.
+        Vec3 p = point;
+        p[a] = lattice.centre(a, iLo);
+        int previous = signs.orient3dFast(A, B, C, p);
+        for (int64_t i = iLo; i <= iHi; ++i) {
+          p[a] = lattice.centre(a, i + 1);
+          const int next = signs.orient3dFast(A, B, C, p);
+          if (previous == 0 || next == 0 || previous != next) {
+            v[a] = i;
+            mark(v, a);
+          }
+          previous = next;
+        }
+      }
+    }
+  }
+}
+
+// Triangles that may meet a lattice segment with an end in each slab of
+// `slabSlices` slices (from lattice.begin[2]): lists per slab.
+struct SlabTriangles {
+  std::vector<int64_t> offsets;
+  std::vector<int32_t> triangles;
+};
+
+SlabTriangles bucketTrianglesBySlab(const SurfaceMesh& mesh, const std::vector<uint8_t>& degenerate,
+                                    const Lattice& lattice, int64_t slabSlices) {
+  const int64_t slabs = (lattice.size(2) + slabSlices - 1) / slabSlices;
+  auto slabRange = [&](size_t t, int64_t& first, int64_t& last) {
+    const auto& v = mesh.triangles[t];
+    const double low = std::min({mesh.vertices[v[0]][2], mesh.vertices[v[1]][2], mesh.vertices[v[2]][2]});
+    const double high = std::max({mesh.vertices[v[0]][2], mesh.vertices[v[1]][2], mesh.vertices[v[2]][2]});
+    int64_t lo, hi;
+    lattice.pointRange(2, low, high, lo, hi);
+    first = (lo - lattice.begin[2]) / slabSlices;
+    last = std::min(slabs - 1, (hi - lattice.begin[2]) / slabSlices);
+  };
+  std::vector<std::atomic<int64_t>> counts(static_cast<size_t>(slabs) + 1);
+  for (auto& count : counts) count.store(0, std::memory_order_relaxed);
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, mesh.triangles.size(), 16384), [&](const auto& range) {
+    std::vector<int64_t> local(static_cast<size_t>(slabs), 0);
+    for (size_t t = range.begin(); t < range.end(); ++t) {
+      if (degenerate[t]) continue;
+      int64_t first, last;
+      slabRange(t, first, last);
+      for (int64_t s = first; s <= last; ++s) ++local[s];
+    }
+    for (int64_t s = 0; s < slabs; ++s) {
+      if (local[s] != 0) counts[s + 1].fetch_add(local[s], std::memory_order_relaxed);
+    }
+  });
+  SlabTriangles result;
+  result.offsets.assign(static_cast<size_t>(slabs) + 1, 0);
+  for (int64_t s = 0; s < slabs; ++s) result.offsets[s + 1] = result.offsets[s] + counts[s + 1].load();
+  result.triangles.resize(static_cast<size_t>(result.offsets.back()));
+  std::vector<std::atomic<int64_t>> cursor(static_cast<size_t>(slabs));
+  for (int64_t s = 0; s < slabs; ++s) cursor[s].store(result.offsets[s], std::memory_order_relaxed);
+  // Fill order within a slab does not matter: marking is an idempotent OR.
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, mesh.triangles.size(), 16384), [&](const auto& range) {
+    for (size_t t = range.begin(); t < range.end(); ++t) {
+      if (degenerate[t]) continue;
+      int64_t first, last;
+      slabRange(t, first, last);
+      for (int64_t s = first; s <= last; ++s) {
+        result.triangles[static_cast<size_t>(cursor[s].fetch_add(1, std::memory_order_relaxed))] =
+            static_cast<int32_t>(t);
+      }
+    }
+  });
+  return result;
+}
+
+// No label seen yet (unknown voxel).
+constexpr int32_t kNotSeen = std::numeric_limits<int32_t>::min();
+bool isLabel(int32_t seen) { return seen >= kVoidLabel; }
 
 }  // namespace
 
@@ -329,6 +518,10 @@ TriangleGridOptions separationGridOptions(const VolumeHeader& header, int paddin
     options.boundsMax[k] = std::max(first, last) + 0.5 * std::fabs(s);
     options.cellSize[k] = std::fabs(s);
   }
+  // Faces a quarter voxel off the voxel centres: midpoint surfaces have their
+  // vertices at centres and half-way between them.
+  options.facePhase = Vec3{header.origin[0] + 0.25 * header.spacing[0], header.origin[1] + 0.25 * header.spacing[1],
+                           header.origin[2] + 0.25 * header.spacing[2]};
   return options;
 }
 
@@ -350,73 +543,137 @@ SeparationStats checkSeparation(VolumeReader& volume, const SurfaceMesh& mesh, c
   const RayCaster caster(mesh, grid);
   tbb::enumerable_thread_specific<RayScratch> scratches;
 
-  const int64_t zBegin = -pad, zEnd = dims.nz + pad;
-  const int64_t rowLength = dims.nx + 2 * pad, rowsPerSlice = dims.ny + 2 * pad;
+  Lattice lattice;
+  const std::array<int64_t, 3> n{dims.nx, dims.ny, dims.nz};
+  for (int k = 0; k < 3; ++k) {
+    lattice.begin[k] = -pad;
+    lattice.end[k] = n[k] + pad;
+    lattice.origin[k] = header.origin[k];
+    lattice.spacing[k] = header.spacing[k];
+  }
+  const int64_t zBegin = lattice.begin[2], zEnd = lattice.end[2];
+  const int64_t rowLength = lattice.size(0), rowsPerSlice = lattice.size(1);
+  const int64_t sliceLength = rowLength * rowsPerSlice;
+  // Exact signs for the mesh and the voxel centres (both may be passed).
+  std::vector<double> centres;
+  for (int k = 0; k < 3; ++k) {
+    for (int64_t i = lattice.begin[k]; i < lattice.end[k]; ++i) centres.push_back(lattice.centre(k, i));
+  }
+  const auto signs = verify_detail::ExactSigns::forMesh(mesh, centres);
+  const SlabTriangles buckets = bucketTrianglesBySlab(mesh, caster.degenerate(), lattice, slab);
+
   SeparationStats stats;
-  std::vector<int32_t> slabLabels;
+  std::vector<int32_t> slabLabels, expected, seen, seenTriangle;
+  std::vector<uint8_t> flags, castFlags;
+  // The last slice of the previous slab (the -z neighbours of the first).
+  std::vector<int32_t> previousSeen(static_cast<size_t>(sliceLength), kNotSeen), previousTriangle(previousSeen.size());
   progress.begin("verify: voxel separation", zEnd - zBegin);
-  for (int64_t z0 = zBegin; z0 < zEnd; z0 += slab) {
+  for (int64_t z0 = zBegin, slabIndex = 0; z0 < zEnd; z0 += slab, ++slabIndex) {
     const int64_t z1 = std::min(zEnd, z0 + slab);
-    // Read the slab's slices (void outside the volume).
-    slabLabels.assign(static_cast<size_t>((z1 - z0) * dims.sliceVoxels()), kVoidLabel);
+    const int64_t slabVoxels = (z1 - z0) * sliceLength;
+    // Read the slab's slices (void outside the volume) into padded layout.
+    slabLabels.resize(static_cast<size_t>(dims.sliceVoxels()));
+    expected.assign(static_cast<size_t>(slabVoxels), kVoidLabel);
     for (int64_t z = std::max<int64_t>(z0, 0); z < std::min(z1, dims.nz); ++z) {
-      volume.readLabels(z, std::span<int32_t>(slabLabels.data() + (z - z0) * dims.sliceVoxels(),
-                                              static_cast<size_t>(dims.sliceVoxels())));
+      volume.readLabels(z, std::span<int32_t>(slabLabels.data(), static_cast<size_t>(dims.sliceVoxels())));
+      for (int64_t y = 0; y < dims.ny; ++y) {
+        std::copy_n(slabLabels.data() + y * dims.nx, dims.nx,
+                    expected.data() + ((z - z0) * rowsPerSlice + y + pad) * rowLength + pad);
+      }
     }
+    // Lattice segments that meet the mesh (exact, parallel over triangles).
+    flags.assign(static_cast<size_t>(slabVoxels), 0);
+    const int64_t bucketBegin = buckets.offsets[slabIndex], bucketEnd = buckets.offsets[slabIndex + 1];
+    tbb::parallel_for(tbb::blocked_range<int64_t>(bucketBegin, bucketEnd, 2048), [&](const auto& range) {
+      for (int64_t e = range.begin(); e < range.end(); ++e) {
+        markBlockedSegments(signs, mesh, buckets.triangles[static_cast<size_t>(e)], lattice, z0, z1, flags);
+      }
+    });
+    // Voxels next to the surface (some segment to a neighbour meets it) cast
+    // their own rays, in parallel over rows.
+    seen.assign(static_cast<size_t>(slabVoxels), kNotSeen);
+    seenTriangle.assign(static_cast<size_t>(slabVoxels), -1);
+    castFlags.assign(static_cast<size_t>(slabVoxels), 0);
+    auto voxelCentre = [&](int64_t x, int64_t y, int64_t z) {
+      const std::array<int64_t, 3> voxel{x, y, z};
+      Vec3 centre;
+      for (int k = 0; k < 3; ++k) centre[k] = lattice.centre(k, voxel[k]);
+      return centre;
+    };
+    auto castRay = [&](size_t index, int64_t x, int64_t y, int64_t z, RayScratch& scratch) {
+      int retries = 0;
+      int32_t triangle = -1;
+      seen[index] = caster.labelSeen(voxelCentre(x, y, z), options.maxRayDirections, scratch, retries, triangle);
+      seenTriangle[index] = triangle;
+      castFlags[index] = static_cast<uint8_t>(1 | (retries > 0 ? 2 : 0));
+    };
     const int64_t rows = (z1 - z0) * rowsPerSlice;
-    std::vector<RowResult> results(static_cast<size_t>(rows));
     tbb::parallel_for(tbb::blocked_range<int64_t>(0, rows, 4), [&](const auto& range) {
       RayScratch& scratch = scratches.local();
       for (int64_t row = range.begin(); row < range.end(); ++row) {
-        RowResult& result = results[row];
-        const int64_t z = z0 + row / rowsPerSlice, y = row % rowsPerSlice - pad;
-        const bool rowInside = z >= 0 && z < dims.nz && y >= 0 && y < dims.ny;
+        const int64_t z = z0 + row / rowsPerSlice, y = row % rowsPerSlice + lattice.begin[1];
         for (int64_t i = 0; i < rowLength; ++i) {
-          const int64_t x = i - pad;
-          const bool inside = rowInside && x >= 0 && x < dims.nx;
-          const int32_t expected =
-              inside ? slabLabels[static_cast<size_t>(((z - z0) * dims.ny + y) * dims.nx + x)] : kVoidLabel;
-          if (expected == kUnknownLabel) {
-            ++result.unknown;
-            continue;
-          }
-          ++result.checked;
-          const std::array<int64_t, 3> voxel{x, y, z};
-          Vec3 centre;
-          for (int k = 0; k < 3; ++k) {
-            centre[k] = header.origin[k] + static_cast<double>(voxel[k]) * header.spacing[k];
-          }
-          int retries = 0;
-          int32_t triangle = -1;
-          const int32_t seen = caster.labelSeen(centre, options.maxRayDirections, scratch, retries, triangle);
-          result.retries += retries > 0 ? 1 : 0;
-          if (seen == kVoidLabel && triangle < 0) ++result.escaped;
-          if (seen == expected) continue;
-          ++result.violations;
-          if (seen == kSeenOnSurface) ++result.onSurface;
-          if (seen == kSeenUnresolved) ++result.unresolved;
-          if (result.listed.size() < options.maxListedViolations) {
-            result.listed.push_back({voxel, expected, seen, triangle});
-          }
+          const size_t index = static_cast<size_t>(row * rowLength + i);
+          if ((flags[index] & kBlockedMask) == 0 || expected[index] == kUnknownLabel) continue;
+          castRay(index, i + lattice.begin[0], y, z, scratch);
         }
       }
     });
-    for (RowResult& result : results) {
-      stats.checkedVoxels += result.checked;
-      stats.unknownVoxels += result.unknown;
-      stats.violations += result.violations;
-      stats.onSurfaceVoxels += result.onSurface;
-      stats.unresolvedVoxels += result.unresolved;
-      stats.rayRetries += result.retries;
-      stats.escapedRays += result.escaped;
-      for (const auto& violation : result.listed) {
-        if (stats.listed.size() < options.maxListedViolations) stats.listed.push_back(violation);
+    // Every other voxel is joined to a neighbour by a segment that meets no
+    // triangle, so a path from it through that neighbour's centre sees what
+    // the neighbour sees (the first of -x, -y, -z that saw a label; a ray of
+    // its own if none did). Sequential, in (z, y, x) order.
+    RayScratch& scratch = scratches.local();
+    for (int64_t z = z0; z < z1; ++z) {
+      for (int64_t y = lattice.begin[1]; y < lattice.end[1]; ++y) {
+        for (int64_t x = lattice.begin[0]; x < lattice.end[0]; ++x) {
+          const size_t index = static_cast<size_t>(((z - z0) * rowsPerSlice + (y - lattice.begin[1])) * rowLength +
+                                                   (x - lattice.begin[0]));
+          const int32_t label = expected[index];
+          if (label == kUnknownLabel) {
+            ++stats.unknownVoxels;
+            continue;
+          }
+          ++stats.checkedVoxels;
+          if (castFlags[index] == 0) {
+            if (x > lattice.begin[0] && isLabel(seen[index - 1])) {
+              seen[index] = seen[index - 1];
+              seenTriangle[index] = seenTriangle[index - 1];
+            } else if (y > lattice.begin[1] && isLabel(seen[index - rowLength])) {
+              seen[index] = seen[index - rowLength];
+              seenTriangle[index] = seenTriangle[index - rowLength];
+            } else if (z > z0 && isLabel(seen[index - sliceLength])) {
+              seen[index] = seen[index - sliceLength];
+              seenTriangle[index] = seenTriangle[index - sliceLength];
+            } else if (z == z0 && z > zBegin && isLabel(previousSeen[index])) {
+              seen[index] = previousSeen[index];
+              seenTriangle[index] = previousTriangle[index];
+            } else {
+              castRay(index, x, y, z, scratch);
+            }
+          }
+          if (castFlags[index] != 0) {
+            ++stats.raysCast;
+            stats.rayRetries += (castFlags[index] & 2) ? 1 : 0;
+            if (seen[index] == kVoidLabel && seenTriangle[index] < 0) ++stats.escapedRays;
+          }
+          const int32_t seenLabel = seen[index];
+          if (seenLabel == label) continue;
+          ++stats.violations;
+          if (seenLabel == kSeenOnSurface) ++stats.onSurfaceVoxels;
+          if (seenLabel == kSeenUnresolved) ++stats.unresolvedVoxels;
+          if (stats.listed.size() < options.maxListedViolations) {
+            stats.listed.push_back({{x, y, z}, label, seenLabel, seenTriangle[index]});
+          }
+        }
       }
     }
+    std::copy_n(seen.data() + (z1 - 1 - z0) * sliceLength, sliceLength, previousSeen.data());
+    std::copy_n(seenTriangle.data() + (z1 - 1 - z0) * sliceLength, sliceLength, previousTriangle.data());
     progress.update(z1 - zBegin);
   }
   progress.end();
-  for (const RayScratch& scratch : scratches) stats.triangleTests += scratch.triangleTests;
+  for (const RayScratch& raysScratch : scratches) stats.triangleTests += raysScratch.triangleTests;
   stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return stats;
 }

@@ -80,7 +80,8 @@ TriangleGrid TriangleGrid::build(const SurfaceMesh& mesh, const TriangleGridOpti
     return std::max<int64_t>(1, static_cast<int64_t>(std::ceil((high[k] - low[k]) / size[k])) + 1);
   };
   while (static_cast<double>(countCells(0)) * countCells(1) * countCells(2) > static_cast<double>(options.maxCells)) {
-    for (double& s : size) s *= 1.25;
+    // Doubling keeps the faces off the lattice planes that facePhase avoids.
+    for (double& s : size) s *= options.facePhase ? 2.0 : 1.25;
   }
   for (int k = 0; k < 3; ++k) {
     grid.cellSize_[k] = size[k];
@@ -88,6 +89,11 @@ TriangleGrid TriangleGrid::build(const SurfaceMesh& mesh, const TriangleGridOpti
     // Centre the covered box so the mesh is away from the outer cell faces.
     const double slack = static_cast<double>(grid.cells_[k]) * size[k] - (high[k] - low[k]);
     grid.origin_[k] = low[k] - 0.5 * slack;
+    if (options.facePhase) {
+      const double phase = (*options.facePhase)[k];
+      grid.origin_[k] = phase + std::floor((grid.origin_[k] - phase) / size[k]) * size[k];
+      ++grid.cells_[k];
+    }
   }
   const int64_t cellCount = grid.cells_[0] * grid.cells_[1] * grid.cells_[2];
   const int32_t triangleCount = static_cast<int32_t>(mesh.triangles.size());

@@ -25,6 +25,8 @@ double secondsSince(Clock::time_point start) {
 // coarse (simplified) mesh does not list each triangle in many cells.
 TriangleGridOptions gridOptions(const VolumeHeader& header, const SurfaceMesh& mesh, const VerifyOptions& options) {
   TriangleGridOptions grid = separationGridOptions(header, options.separation.paddingVoxels);
+  // One-voxel cells up to about 320^3 voxels (8 bytes of offsets per cell).
+  grid.maxCells = int64_t{1} << 25;
   std::array<double, 3> extent{};
   for (const auto& v : mesh.triangles) {
     for (int k = 0; k < 3; ++k) {
@@ -91,7 +93,22 @@ VerifyReport verifyMesh(VolumeReader& volume, const SurfaceMesh& mesh, const Ver
 
   phase = Clock::now();
   cpu = cpuSeconds();
-  report.mesh = checkMesh(mesh, grid, {.maxListed = options.maxListed});
+  {
+    // checkMesh, part by part with timings.
+    const MeshCheckOptions meshOptions{.maxListed = options.maxListed};
+    auto part = Clock::now();
+    checkTriangles(mesh, meshOptions, report.mesh);
+    report.timings.triangleChecks = secondsSince(part);
+    part = Clock::now();
+    report.mesh.edges = checkEdges(mesh, meshOptions);
+    report.timings.edgeChecks = secondsSince(part);
+    part = Clock::now();
+    report.mesh.intersections = checkSelfIntersections(mesh, grid, meshOptions);
+    report.timings.intersections = secondsSince(part);
+    part = Clock::now();
+    report.mesh.quality = measureQuality(mesh);
+    report.timings.quality = secondsSince(part);
+  }
   report.timings.meshChecks = secondsSince(phase);
   report.timings.meshChecksCpu = cpuSeconds() - cpu;
 
@@ -144,6 +161,7 @@ std::string verifyReportToJson(const VerifyReport& report) {
         {"violations", s.violations},
         {"on_surface", s.onSurfaceVoxels},
         {"unresolved", s.unresolvedVoxels},
+        {"rays_cast", s.raysCast},
         {"ray_retries", s.rayRetries},
         {"escaped_rays", s.escapedRays},
         {"triangle_tests", s.triangleTests},
@@ -185,6 +203,10 @@ std::string verifyReportToJson(const VerifyReport& report) {
         {"separation_cpu", report.timings.separationCpu},
         {"mesh_checks", report.timings.meshChecks},
         {"mesh_checks_cpu", report.timings.meshChecksCpu},
+        {"triangle_checks", report.timings.triangleChecks},
+        {"edge_checks", report.timings.edgeChecks},
+        {"intersections", report.timings.intersections},
+        {"quality", report.timings.quality},
         {"topology", report.timings.topology},
         {"hausdorff", report.timings.hausdorff},
         {"total", report.timings.total}}},
@@ -212,9 +234,9 @@ std::string formatVerifySummary(const VerifyReport& report) {
                       report.vertices, report.triangles, report.facets, report.boundaryEdges,
                       report.closedBoundaryEdges, report.boundaryVertices);
   text += fmt::format("separation:     {} violations in {} voxels ({} unknown skipped; {} on the surface, {} "
-                      "unresolved; {} rays retried)\n",
+                      "unresolved; {} rays cast, {} retried)\n",
                       s.violations, s.checkedVoxels, s.unknownVoxels, s.onSurfaceVoxels, s.unresolvedVoxels,
-                      s.rayRetries);
+                      s.raysCast, s.rayRetries);
   for (const SeparationViolation& v : s.listed) {
     const std::string seen = v.seenLabel == kSeenOnSurface    ? "on the surface"
                              : v.seenLabel == kSeenUnresolved ? "unresolved"

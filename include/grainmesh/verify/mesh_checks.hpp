@@ -85,6 +85,9 @@ struct MeshCheckStats {
 // the label array's size differs from the triangle count.
 void validateMeshIndices(const SurfaceMesh& mesh);
 
+// Label pairs and degeneracy: fills the triangle counts and lists of `stats`.
+void checkTriangles(const SurfaceMesh& mesh, const MeshCheckOptions& options, MeshCheckStats& stats);
+
 EdgeCheckStats checkEdges(const SurfaceMesh& mesh, const MeshCheckOptions& options);
 
 // No two triangles may share a point except a shared vertex or shared edge

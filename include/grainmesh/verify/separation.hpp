@@ -1,12 +1,20 @@
 #pragma once
 // The separation check (docs/formats.md, "separates the volume correctly"):
 // every voxel centre must lie in the region of its own label as seen from the
-// mesh. A ray from the centre first leaves through some triangle; the label on
-// the triangle's side facing the centre (label0 behind the right-hand normal,
-// label1 in front) is the label seen. A ray that meets nothing sees the void.
+// mesh. A path from the centre first leaves through some triangle; the label
+// on the triangle's side facing the path (label0 behind the right-hand normal,
+// label1 in front) is the label seen. A path that meets nothing sees the void.
 //
-// Exactness: whether the ray crosses a triangle is decided with exact
-// orientation predicates; the order of two crossings along the ray with
+// Paths. A voxel next to the surface (the lattice segment from its centre to
+// some neighbouring voxel centre meets a triangle) casts a straight ray. Any
+// other voxel reaches its neighbours by segments that meet no triangle: its
+// path runs to the centre of its -x neighbour (else -y, else -z: the first one
+// that saw a label) and goes on as that neighbour's path, so it sees what the
+// neighbour sees. For a mesh that bounds every region consistently this is
+// the label that any ray sees; only voxels near the surface cost a ray.
+//
+// Exactness: whether a segment or ray meets a triangle is decided with exact
+// orientation predicates; the order of two crossings along a ray with
 // rigorous error intervals. A ray through an edge or vertex, in a triangle's
 // plane, or with two crossings too close to order, is cast again in another
 // direction, so a result of 0 violations is a proof.
@@ -35,7 +43,8 @@ struct SeparationViolation {
 struct SeparationOptions {
   // Layers of void voxels checked around the volume (they must see the void).
   int paddingVoxels = 1;
-  // Voxel slices read and processed together (parallel over their rows).
+  // Voxel slices read and processed together (parallel over their rows and
+  // the triangles near them).
   int slabSlices = 8;
   // Ray directions tried per voxel before it is reported as unresolved.
   int maxRayDirections = 16;
@@ -48,9 +57,10 @@ struct SeparationStats {
   int64_t violations = 0;
   int64_t onSurfaceVoxels = 0;   // part of violations
   int64_t unresolvedVoxels = 0;  // part of violations
+  int64_t raysCast = 0;          // voxels that cast a ray of their own (the others reuse a neighbour's)
   int64_t rayRetries = 0;        // voxels that needed another ray direction
   int64_t escapedRays = 0;       // rays that met nothing (saw the void)
-  int64_t triangleTests = 0;
+  int64_t triangleTests = 0;     // ray-triangle tests
   std::vector<SeparationViolation> listed;  // the first ones in (z, y, x) order
   double seconds = 0;
 };

@@ -7,6 +7,7 @@
 // never miss a contact.
 #include <array>
 #include <cstdint>
+#include <optional>
 #include <span>
 #include <vector>
 
@@ -18,6 +19,10 @@ struct TriangleGridOptions {
   Vec3 boundsMin{}, boundsMax{};  // box to cover, grown to contain the mesh
   std::array<double, 3> cellSize{1.0, 1.0, 1.0};  // world units per axis, > 0
   int64_t maxCells = int64_t{1} << 24;  // cell sizes are scaled up to stay below this
+  // When set, cell faces lie at facePhase + m * cellSize (one more cell per
+  // axis keeps the box covered), so they can be kept off planes through many
+  // vertices: a triangle with a vertex on a face is listed on both sides.
+  std::optional<Vec3> facePhase;
 };
 
 class TriangleGrid {
