@@ -40,6 +40,12 @@ endif()
 
 add_subdirectory(src)
 
+# Optional peer tool for scripts/bench_peers.sh (Debian: libmeshoptimizer-dev).
+find_package(meshoptimizer CONFIG QUIET)
+if(meshoptimizer_FOUND)
+  add_subdirectory(scripts/peers)
+endif()
+
 if(GRAINMESH_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)

@@ -291,71 +291,66 @@ def case_scaling(b):
 def case_peers(b):
     """Peers on the same midpoint surfaces: meshoptimizer per facet with locked
     borders and VTK's discrete marching cubes + windowed sinc + quadric
-    decimation, at grainmesh's triangle count; judged by `grainmesh verify`."""
+    decimation, at grainmesh's triangle count and at the count meshoptimizer
+    reaches with a 1% error bound; all judged by `grainmesh verify`."""
     meshopt = b.binary.parent.parent / "scripts" / "peers" / "grainmesh_peer_meshopt"
     vtk = ROOT / "scripts" / "peers" / "vtk_peer.py"
-    cases = [("sphere", "sphere"), ("sphere_boxes", "sphere-boxes")]
-    size = "100x100x40"
+    have_vtk = vtk.exists() and subprocess.run(["/usr/bin/python3", "-c", "import vtk, h5py"],
+                                               capture_output=True).returncode == 0
     rows = {}
-    for name, shape in cases + [("peer_voronoi", "voronoi")]:
-        volume = b.work / f"{name}.h5"
+    for name, shape, extra in (("sphere", "sphere", []), ("sphere_boxes", "sphere-boxes", []),
+                               ("voronoi_100x100x40", "voronoi", ["--size", "100x100x40", "--grains", "375",
+                                                                  "--seed", "5"])):
+        volume = b.work / f"peer-{name}.h5"
         if not volume.exists():
-            extra = ["--size", size, "--grains", "375", "--seed", "5"] if shape == "voronoi" else []
-            b.measure(b.gm("-q", "synth", shape, "--no-optical", *extra, "-o", volume), f"synth-{name}")
-        mesh, extract = b.extract(f"peer-{name}", volume, 1)
-        ours, simplify = b.simplify(f"peer-{name}", volume, mesh, 1)
-        target = simplify["report"]["output_triangles"]
-        entry = {"grainmesh": {"triangles": target, "seconds": simplify["report"]["seconds"],
-                               "verify": b.verify(f"peer-{name}.ours", volume, ours, reference=mesh)["summary"]}}
+            b.measure(b.gm("-q", "synth", shape, "--no-optical", *extra, "-o", volume), f"synth-peer-{name}")
+        mesh, _ = b.extract(f"peer-{name}", volume, 1)
+        methods = []
+
+        def judge(label, out, seconds, triangles, timing):
+            verify = b.verify(f"peer-{name}.{len(methods)}", volume, out, reference=mesh) if out.exists() else None
+            methods.append({"method": label, "seconds": seconds, "triangles": triangles, "timing": timing,
+                            "verify": verify["summary"] if verify else None,
+                            "verify_report": b.load(b.work / f"peer-{name}.{len(methods)}.verify.json")
+                            if verify else None})
+
+        def ours(label, target):
+            out, result = b.simplify(f"peer-{name}-{target}", volume, mesh, 1,
+                                     extra=["--target", str(target)] if target else [])
+            judge(label, out, result["report"]["seconds"], result["report"]["output_triangles"], result["timing"])
+            return result["report"]["output_triangles"]
+
+        def peer(label, tool, argv, stats):
+            timing = b.timed(argv, f"{tool}-{name}-{len(methods)}", check=False)
+            report = b.load(stats) if stats.exists() else {}
+            out = Path(argv[argv.index("-o") + 1])
+            judge(label, out, report.get("seconds"), report.get("output_triangles"), timing)
+            return report.get("output_triangles")
+
+        count = ours("grainmesh simplify", 0)
+        loose = None
         if meshopt.exists():
             out = b.work / f"peer-{name}.meshopt.ply"
-            report = b.work / f"peer-{name}.meshopt.json"
-            timing = b.timed([meshopt, mesh, "-o", out, "--target-triangles", str(target), "--report-json", report],
-                             f"meshopt-{name}", check=False)
-            entry["meshopt"] = {"timing": timing, "report": b.load(report) if report.exists() else None,
-                                "verify": b.verify(f"peer-{name}.meshopt", volume, out, reference=mesh)["summary"]
-                                if out.exists() else None}
-        else:
-            entry["meshopt"] = {"skipped": f"{meshopt} not built (libmeshoptimizer-dev missing?)"}
-        if vtk.exists() and Path("/usr/bin/python3").exists():
-            out = b.work / f"peer-{name}.vtk.ply"
-            report = b.work / f"peer-{name}.vtk.json"
-            timing = b.timed(["/usr/bin/python3", vtk, volume, "-o", out, "--target-triangles", str(target),
-                              "--report-json", report], f"vtk-{name}", check=False)
-            entry["vtk"] = {"timing": timing, "report": b.load(report) if report.exists() else None,
-                            "verify": b.verify(f"peer-{name}.vtk", volume, out, reference=mesh)["summary"]
-                            if out.exists() else None}
-        rows[name] = entry
+            stats = b.work / f"peer-{name}.meshopt.json"
+            peer(f"Laplacian x10 + meshopt per facet @ {count}", "meshopt",
+                 [meshopt, mesh, "-o", out, "--target-triangles", str(count), "--stats-json", stats], stats)
+            out = b.work / f"peer-{name}.meshopt1.ply"
+            stats = b.work / f"peer-{name}.meshopt1.json"
+            loose = peer("Laplacian x10 + meshopt per facet, error 1%", "meshopt",
+                         [meshopt, mesh, "-o", out, "--ratio", "1e-9", "--target-error", "0.01", "--stats-json",
+                          stats], stats)
+        if have_vtk:
+            for target in [count] + ([loose] if loose else []):
+                out = b.work / f"peer-{name}.vtk{target}.ply"
+                stats = b.work / f"peer-{name}.vtk{target}.json"
+                peer(f"VTK discrete MC + windowed sinc + quadric decimation @ {target}", "vtk",
+                     ["/usr/bin/python3", vtk, volume, "-o", out, "--target-triangles", str(target), "--stats-json",
+                      stats], stats)
+        if loose:
+            ours(f"grainmesh simplify --target {loose}", loose)
+        rows[name] = {"midpoint_triangles": b.load(b.work / f"peer-{name}.extract.json")["triangles"],
+                      "meshopt_built": meshopt.exists(), "vtk_available": have_vtk, "methods": methods}
     return rows
-
-
-def case_interpolate_memory(b):
-    """Issue 3: interpolation streams gap by gap, so a 10x taller stack (10x the
-    grains) must not need much more memory."""
-    base, grains = voronoi_size(b)
-    nx, ny, nz = (int(v) for v in base.split("x"))
-    tall = f"{nx}x{ny}x{(nz - 1) * 10 + 1}"
-    rows = []
-    for name, size, count in (("voronoi", base, grains), ("tall", tall, grains * 10)):
-        _, sparse = b.synth(name, "voronoi", "--size", size, "--grains", str(count), "--seed", "7", keep_every=5)
-        _, result = b.interpolate(f"memory-{name}", sparse, [], [])
-        rows.append({"size": size, "grains": count, "timing": result["timing"],
-                     "peak_memory_bytes": result["report"].get("peak_memory_bytes")})
-    return {"rows": rows}
-
-
-def case_verifier(b):
-    """Issue 4: the verifier on every voxel of a 256^3 Voronoi's midpoint surface
-    (--quick: 128^3)."""
-    n, grains = (128, 125) if b.quick else (256, 1000)
-    name = f"verifier{n}"
-    volume = b.work / f"{name}.h5"
-    if not volume.exists():
-        b.measure(b.gm("-q", "synth", "voronoi", "--size", f"{n}x{n}x{n}", "--grains", str(grains), "--no-optical",
-                       "--seed", "3", "-o", volume), f"synth-{name}")
-    mesh, extract = b.extract(name, volume, 1)
-    verify = b.verify(f"{name}.mid", volume, mesh)
-    return {"size": f"{n}^3", "grains": grains, "extract": extract, "verify": verify}
 
 
 CASES = {

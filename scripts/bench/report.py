@@ -362,32 +362,41 @@ class Report:
         if not r:
             return
         self.section_heading("Peers on the same midpoint surfaces (paper Fig. 7's argument)", record)
-        self.out("meshoptimizer: plain Laplacian smoothing, then quadric decimation per facet with locked borders, "
-                 "to grainmesh's triangle count. VTK: discrete marching cubes, windowed-sinc smoothing, quadric "
-                 "decimation to the same count. Every output judged by `grainmesh verify` against the same volume; "
-                 "Hausdorff distance to the midpoint surface.")
+        self.out("meshoptimizer (`scripts/peers/meshopt_peer.cpp`, Debian's libmeshoptimizer-dev): 10 plain "
+                 "Laplacian steps, then `meshopt_simplify` per facet with the facet borders locked, at grainmesh's "
+                 "triangle count, or with a 1% error bound. VTK (`scripts/peers/vtk_peer.py`, Debian's "
+                 "python3-vtk9): discrete marching cubes, windowed-sinc smoothing, quadric decimation per label "
+                 "pair. Every output is judged by `grainmesh verify` against the same volume. Hausdorff is to "
+                 "the midpoint surface, in voxels. Time is each method's compute time without I/O.")
         self.out()
         rows = []
         for name, entry in r.items():
-            for tool in ("grainmesh", "meshopt", "vtk"):
-                data = entry.get(tool)
-                if not data:
-                    continue
-                if "skipped" in data:
-                    rows.append([name, tool, "", "", data["skipped"], "", ""])
-                    continue
-                verify = data.get("verify") or {}
-                hausdorff = (verify.get("hausdorff") or {}).get("max")
-                if tool == "grainmesh":
-                    triangles, seconds = data["triangles"], data["seconds"]
-                else:
-                    rep = data.get("report") or {}
-                    triangles, seconds = rep.get("output_triangles"), rep.get("seconds")
-                rows.append([name, tool, fmt_int(triangles), fmt_s(seconds),
+            if not entry.get("meshopt_built"):
+                rows.append([name, "meshopt peer not built (libmeshoptimizer-dev missing)", "", "", "", "", "", ""])
+            if not entry.get("vtk_available"):
+                rows.append([name, "VTK peer skipped (python3-vtk9 / python3-h5py missing)", "", "", "", "", "", ""])
+            for method in entry["methods"]:
+                verify = method.get("verify") or {}
+                full = method.get("verify_report") or {}
+                edges = full.get("edges", {})
+                hausdorff = (full.get("hausdorff") or {}).get("max")
+                rows.append([name, method["method"], fmt_int(method["triangles"]), fmt_s(method["seconds"]),
                              fmt_int(verify.get("violations")), fmt_int(verify.get("intersecting_pairs")),
+                             f"{fmt_int(edges.get('open'))} / {fmt_int(edges.get('non_manifold'))}",
                              fmt_f(hausdorff, 2)])
         self.table(["volume", "method", "triangles", "time", "violations", "intersecting pairs",
-                    "Hausdorff (voxels)"], rows)
+                    "open / non-manifold edges", "Hausdorff"], rows)
+        for name, entry in r.items():
+            methods = entry["methods"]
+            if len(methods) < 2:
+                continue
+            ours = methods[0]
+            peers = [m for m in methods if not m["method"].startswith("grainmesh")]
+            worst_peer = min((m.get("verify") or {}).get("violations") or 0 for m in peers) if peers else None
+            self.target(5, f"peers on {name}: ours 0 violations where Laplacian + decimation misplaces voxels",
+                        "Fig. 7", f"ours {fmt_int(ours['verify']['violations'])}; fewest among peers "
+                        f"{fmt_int(worst_peer)}",
+                        ours["verify"]["violations"] == 0 and ours["verify"]["intersecting_pairs"] == 0)
 
     def scaling(self):
         record, r = self.case("scaling")
