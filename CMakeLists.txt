@@ -40,7 +40,7 @@ endif()
 
 add_subdirectory(src)
 
-# Optional peer tool for scripts/bench_peers.sh (Debian: libmeshoptimizer-dev).
+# Optional peer tool for the benchmark suite (scripts/bench/bench.py; Debian: libmeshoptimizer-dev).
 find_package(meshoptimizer CONFIG QUIET)
 if(meshoptimizer_FOUND)
   add_subdirectory(scripts/peers)

@@ -353,6 +353,35 @@ def case_peers(b):
     return rows
 
 
+def case_interpolate_memory(b):
+    """Issue 3: interpolation streams gap by gap, so a 10x taller stack (10x the
+    grains) must not need much more memory."""
+    base, grains = voronoi_size(b)
+    nx, ny, nz = (int(v) for v in base.split("x"))
+    tall = f"{nx}x{ny}x{(nz - 1) * 10 + 1}"
+    rows = []
+    for name, size, count in (("voronoi", base, grains), ("tall", tall, grains * 10)):
+        _, sparse = b.synth(name, "voronoi", "--size", size, "--grains", str(count), "--seed", "7", keep_every=5)
+        _, result = b.interpolate(f"memory-{name}", sparse, [], [])
+        rows.append({"size": size, "grains": count, "timing": result["timing"],
+                     "peak_memory_bytes": result["report"].get("peak_memory_bytes")})
+    return {"rows": rows}
+
+
+def case_verifier(b):
+    """Issue 4: the verifier on every voxel of a 256^3 Voronoi's midpoint surface
+    (--quick: 128^3)."""
+    n, grains = (128, 125) if b.quick else (256, 1000)
+    name = f"verifier{n}"
+    volume = b.work / f"{name}.h5"
+    if not volume.exists():
+        b.measure(b.gm("-q", "synth", "voronoi", "--size", f"{n}x{n}x{n}", "--grains", str(grains), "--no-optical",
+                       "--seed", "3", "-o", volume), f"synth-{name}")
+    mesh, extract = b.extract(name, volume, 1)
+    verify = b.verify(f"{name}.mid", volume, mesh)
+    return {"size": f"{n}^3", "grains": grains, "extract": extract, "verify": verify}
+
+
 CASES = {
     "sphere": case_sphere,
     "sphere_boxes": case_sphere_boxes,
