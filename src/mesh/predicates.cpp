@@ -287,11 +287,56 @@ int orient2dProjected(const Vec3& a, const Vec3& b, const Vec3& c, int droppedAx
   return orient2d(project(a, droppedAxis), project(b, droppedAxis), project(c, droppedAxis));
 }
 
+// Rounding errors of a - b and a * b, exact (Knuth's two-sum, fma).
+inline double differenceError(double a, double b, double difference) {
+  const double bVirtual = a - difference;
+  const double aVirtual = difference + bVirtual;
+  return (a - aVirtual) + (bVirtual - b);
+}
+inline double productError(double a, double b, double product) { return std::fma(a, b, -product); }
+
+// The plain evaluation's determinant when every one of its operations was
+// exact (zero rounding error, certified by two-sum and fma residuals), which
+// is the common case of exact zeros on the voxel lattice; NaN otherwise.
+double certifiedOrient3d(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& d) {
+  const double ux = b[0] - a[0], uy = b[1] - a[1], uz = b[2] - a[2];
+  const double vx = c[0] - a[0], vy = c[1] - a[1], vz = c[2] - a[2];
+  const double wx = d[0] - a[0], wy = d[1] - a[1], wz = d[2] - a[2];
+  double error = std::fabs(differenceError(b[0], a[0], ux)) + std::fabs(differenceError(b[1], a[1], uy)) +
+                 std::fabs(differenceError(b[2], a[2], uz)) + std::fabs(differenceError(c[0], a[0], vx)) +
+                 std::fabs(differenceError(c[1], a[1], vy)) + std::fabs(differenceError(c[2], a[2], vz)) +
+                 std::fabs(differenceError(d[0], a[0], wx)) + std::fabs(differenceError(d[1], a[1], wy)) +
+                 std::fabs(differenceError(d[2], a[2], wz));
+  if (error != 0) return std::numeric_limits<double>::quiet_NaN();
+  // Tiny nonzero differences could make a product's residual underflow to
+  // zero; leave those to the expansions.
+  for (double x : {ux, uy, uz, vx, vy, vz, wx, wy, wz}) {
+    if (x != 0 && std::fabs(x) < 0x1p-300) return std::numeric_limits<double>::quiet_NaN();
+  }
+  const double vywz = vy * wz, vzwy = vz * wy, vzwx = vz * wx, vxwz = vx * wz, vxwy = vx * wy, vywx = vy * wx;
+  const double m0 = vywz - vzwy, m1 = vzwx - vxwz, m2 = vxwy - vywx;
+  const double p0 = ux * m0, p1 = uy * m1, p2 = uz * m2;
+  const double s01 = p0 + p1, det = s01 + p2;
+  error = std::fabs(productError(vy, wz, vywz)) + std::fabs(productError(vz, wy, vzwy)) +
+          std::fabs(productError(vz, wx, vzwx)) + std::fabs(productError(vx, wz, vxwz)) +
+          std::fabs(productError(vx, wy, vxwy)) + std::fabs(productError(vy, wx, vywx)) +
+          std::fabs(differenceError(vywz, vzwy, m0)) + std::fabs(differenceError(vzwx, vxwz, m1)) +
+          std::fabs(differenceError(vxwy, vywx, m2)) + std::fabs(productError(ux, m0, p0)) +
+          std::fabs(productError(uy, m1, p1)) + std::fabs(productError(uz, m2, p2)) +
+          std::fabs(differenceError(p0, -p1, s01)) + std::fabs(differenceError(s01, -p2, det));
+  // Finite with zero residuals: no overflow, and an underflowed product would
+  // have left a nonzero fma residual (or be an exact zero).
+  if (error != 0 || !std::isfinite(det)) return std::numeric_limits<double>::quiet_NaN();
+  return det;
+}
+
 int orient3d(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& d) {
   double permanent;
   const double det = orient3dPlain(a, b, c, d, permanent);
   const double bound = kOrient3dBound * permanent;
   if (det > bound || -det > bound) return signOf(det);
+  const double certified = certifiedOrient3d(a, b, c, d);
+  if (!std::isnan(certified)) return signOf(certified);
   return orient3dExact(a, b, c, d);
 }
 

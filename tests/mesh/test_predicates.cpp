@@ -275,3 +275,73 @@ TEST(Predicates, PointInTetrahedron) {
 
 }  // namespace
 }  // namespace grainmesh
+
+namespace grainmesh {
+namespace {
+
+// Lattice coordinates (multiples of 2^-5, as midpoint and simplified vertices
+// often are) hit the exactness certificate; an int128 determinant of the
+// scaled integers is the independent reference. Offsets of 2^-45 push some
+// differences off the certificate into the expansions.
+TEST(Predicates, Orient3dOnLatticesAgreesWithIntegerDeterminant) {
+  std::mt19937 random(99);
+  std::uniform_int_distribution<int64_t> step(-40, 40);
+  int zeros = 0;
+  for (int trial = 0; trial < 50000; ++trial) {
+    const bool offLattice = trial % 3 == 2;
+    std::array<std::array<int64_t, 3>, 4> fixed{};
+    Vec3 p[4];
+    for (int i = 0; i < 4; ++i) {
+      for (int k = 0; k < 3; ++k) {
+        // Units of 2^-45: lattice points are multiples of 2^40 units.
+        fixed[i][k] = step(random) * (int64_t{1} << 40) + 100 * (int64_t{1} << 40) +
+                      (offLattice && i == 3 && k == trial % 3 ? step(random) : 0);
+        p[i][k] = std::ldexp(static_cast<double>(fixed[i][k]), -45);
+        ASSERT_EQ(static_cast<int64_t>(std::ldexp(p[i][k], 45)), fixed[i][k]);  // exact in double
+      }
+    }
+    if (!offLattice && trial % 5 == 0) {  // exactly coplanar: the certificate's zeros
+      for (int k = 0; k < 3; ++k) {
+        fixed[3][k] = fixed[1][k] + fixed[2][k] - fixed[0][k];
+        p[3][k] = std::ldexp(static_cast<double>(fixed[3][k]), -45);
+      }
+    }
+    __int128 u[3], v[3], w[3];
+    for (int k = 0; k < 3; ++k) {
+      u[k] = fixed[1][k] - fixed[0][k];
+      v[k] = fixed[2][k] - fixed[0][k];
+      w[k] = fixed[3][k] - fixed[0][k];
+    }
+    // Differences < 2^47, so minors < 2^95 and the sum would overflow int128:
+    // scale down by the common factor first when on the lattice.
+    int reference;
+    if (!offLattice) {
+      for (int k = 0; k < 3; ++k) {
+        u[k] >>= 40;
+        v[k] >>= 40;
+        w[k] >>= 40;
+      }
+    }
+    const __int128 m0 = v[1] * w[2] - v[2] * w[1], m1 = v[2] * w[0] - v[0] * w[2], m2 = v[0] * w[1] - v[1] * w[0];
+    if (offLattice) {
+      // Only w may hold a small offset; u, v are lattice vectors: scale them.
+      for (int k = 0; k < 3; ++k) {
+        u[k] >>= 40;
+      }
+      const __int128 m0s = (v[1] >> 40) * w[2] - (v[2] >> 40) * w[1];
+      const __int128 m1s = (v[2] >> 40) * w[0] - (v[0] >> 40) * w[2];
+      const __int128 m2s = (v[0] >> 40) * w[1] - (v[1] >> 40) * w[0];
+      const __int128 det = u[0] * m0s + u[1] * m1s + u[2] * m2s;
+      reference = (det > 0) - (det < 0);
+    } else {
+      const __int128 det = u[0] * m0 + u[1] * m1 + u[2] * m2;
+      reference = (det > 0) - (det < 0);
+    }
+    ASSERT_EQ(orient3d(p[0], p[1], p[2], p[3]), reference) << "trial " << trial;
+    zeros += reference == 0;
+  }
+  EXPECT_GT(zeros, 5000);
+}
+
+}  // namespace
+}  // namespace grainmesh
