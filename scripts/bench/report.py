@@ -270,9 +270,13 @@ class Report:
                     fmt_s(s["report"]["seconds"]) if full else f"{r['size']}: {fmt_s(s['report']['seconds'])}",
                     s["report"]["seconds"] <= 120 if full else None)
         tests = s["report"]["tests"]
-        rows = [[name, fmt_int(t["collapses_refused"]), fmt_int(t["moves_refused"]), fmt_int(t["calls"]),
-                 fmt_s(t["seconds"])] for name, t in tests.items()]
-        self.out("Where the simplification's time goes (per test):")
+        order = ["placement rule", "topology", "domain box", "inversion", "triangle quality", "boundary-edge segment",
+                 "swept vertex", "interior element", "self-intersection"]
+        rows = [[name, fmt_int(tests[name]["collapses_refused"]), fmt_int(tests[name]["moves_refused"]),
+                 fmt_int(tests[name]["calls"]), fmt_s(tests[name]["seconds"])]
+                for name in sorted(tests, key=lambda n: order.index(n) if n in order else len(order))]
+        self.out("Where the simplification's time goes (per test, in the order the tests run; seconds summed over "
+                 "threads):")
         self.out()
         self.table(["test", "collapses refused", "moves refused", "calls", "time"], rows)
 
@@ -294,6 +298,10 @@ class Report:
     def run(self):
         record, r = self.case("run")
         if not r:
+            for text, paper in (("800x213x71 `grainmesh run` in at most 3 minutes", "87 min"),
+                                ("800x213x71 run: peak memory at most 1 GiB", "2 GB machine"),
+                                ("800x213x71 run: verified, at least 10x fewer triangles", "10.3x")):
+                self.targets.append((6, text, paper, "", "not measured: the `run` case is not in these results"))
             return
         self.section_heading(f"`grainmesh run`: the whole pipeline, Voronoi {r['size']}, every 5th slice, grey "
                              f"guide, memory_limit {r['memory_limit']}", record)
