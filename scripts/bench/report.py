@@ -48,13 +48,12 @@ def fmt_f(value, digits=3):
 
 
 def pretty_duration(seconds):
-    if seconds is None:
-        return ""
-    if seconds >= 3600:
+    """The paper's durations: hours or minutes where it gives them."""
+    if seconds is not None and seconds >= 3600:
         return f"{seconds / 3600:.1f} h"
-    if seconds >= 60:
+    if seconds is not None and seconds >= 60:
         return f"{seconds / 60:.0f} min"
-    return f"{seconds:.0f} s"
+    return fmt_s(seconds)
 
 
 def verdict(summary):
