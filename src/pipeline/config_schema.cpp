@@ -89,6 +89,12 @@ const std::vector<ConfigKey>& Config::schema() {
        "Simplify each facet alone first (hooks locked), then the glued whole surface."),
       key("simplify", "chunk_layers", T::kInt, "8", "Cube layers extracted at a time by the per-facet stage.", {}, 1,
        100000),
+      key("simplify", "block_voxels", T::kInt, "0",
+       "Glue and simplify by spatial blocks of this edge (voxels); 0: in memory when the budget allows, else blocks "
+       "planned from resources.memory_limit.", {}, 0, 1000000),
+      key("simplify", "block_margin", T::kInt, "16",
+       "Block path: voxels around each block whose triangles are loaded; free vertices must stay within it.", {}, 2,
+       1024),
 
       key("verify", "enabled", T::kBool, "true", "Verify the final surface against the interpolated volume."),
 

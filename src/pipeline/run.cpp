@@ -4,6 +4,7 @@
 #include <spdlog/spdlog.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -17,6 +18,7 @@
 #include "grainmesh/io/dream3d_mesh.hpp"
 #include "grainmesh/io/ply_mesh.hpp"
 #include "grainmesh/io/volume_io.hpp"
+#include "grainmesh/pipeline/block_stage.hpp"
 #include "grainmesh/pipeline/facet_stage.hpp"
 #include "grainmesh/pipeline/input.hpp"
 #include "grainmesh/pipeline/stage_options.hpp"
@@ -141,6 +143,38 @@ MemoryPlan planMemory(const VolumeHeader& header, const FacetIndex& index, int64
   return plan;
 }
 
+// The block path (block_stage.hpp), for glued surfaces over the budget.
+constexpr int64_t kBaseBytes = int64_t{160} << 20;  // process, facet index, libraries
+constexpr double kFinalFraction = 0.1;          // final / midpoint triangles (measured 0.035-0.05)
+constexpr int64_t kOutputTriangleBytes = 160;   // final mesh, id map, writers' buffers
+constexpr int64_t kVerifyTriangleBytes = 250;   // verifier's grid and checks
+constexpr int64_t kBufferedTriangleBytes = 110; // building the block store
+
+struct BlockPathPlan {
+  int64_t facetStageBytes = 0, smallestBlockBytes = 0, outputBytes = 0;
+  int64_t totalBytes() const { return std::max({facetStageBytes, smallestBlockBytes, outputBytes}); }
+};
+
+// Before any mesh work: can the block path work at all? Uniform triangle
+// density from the facet index; the smallest block of 16 voxels.
+BlockPathPlan planBlockPath(const VolumeHeader& header, const FacetIndex& index, const MemoryPlan& plan,
+                            int64_t marginVoxels) {
+  BlockPathPlan path;
+  double midpoint = 0;
+  for (const FacetIndexEntry& entry : index.entries) midpoint += kTrianglesPerPairCube * static_cast<double>(entry.cubes);
+  const Dims& d = header.dims;
+  const double padded = double(d.nx + 2) * double(d.ny + 2) * double(d.nz + 2);
+  const double density = midpoint * kGluedFraction / padded;
+  const int64_t edge = 16 + 2 * (marginVoxels + 4 + 8);
+  int64_t voxels = 1;
+  for (int64_t n : {d.nx, d.ny, d.nz}) voxels *= std::min(n + 2, edge);
+  path.facetStageBytes = plan.windowBytes + plan.openFacetBytes;
+  path.smallestBlockBytes =
+      kBaseBytes + blockMemoryBytes(static_cast<int64_t>(density * double(voxels)), voxels);
+  path.outputBytes = kBaseBytes + static_cast<int64_t>(midpoint * kFinalFraction) * kOutputTriangleBytes;
+  return path;
+}
+
 }  // namespace
 
 int64_t MemoryPlan::totalBytes() const {
@@ -263,7 +297,25 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
   spdlog::info("facet index: {} facets, {} mixed cubes in {:.2f} s; planned peak {} of {} budget",
                index.entries.size(), index.mixedCubes, index.seconds, formatBytes(plan.totalBytes()),
                formatBytes(memoryLimit));
-  if (plan.totalBytes() > memoryLimit) {
+  // The glued surface and its simplification in memory when that fits (or
+  // simplification is off); by spatial blocks otherwise (block_stage.hpp).
+  const int64_t blockVoxels = config.getInt("simplify.block_voxels");
+  const int64_t blockMargin = config.getInt("simplify.block_margin");
+  const bool byBlocks = simplify && (blockVoxels > 0 || plan.totalBytes() > memoryLimit);
+  if (byBlocks) {
+    const BlockPathPlan path = planBlockPath(header, index, plan, blockMargin);
+    report["stages"]["facet_index"]["memory_plan_bytes"] = path.totalBytes();
+    report["stages"]["facet_index"]["glue"] = "blocks";
+    spdlog::info("the glued surface (about {}) is simplified by spatial blocks; planned peak {}",
+                 formatBytes(plan.glueBytes + plan.wholeDomainBytes), formatBytes(path.totalBytes()));
+    if (path.totalBytes() > memoryLimit) {
+      throw ResourceError(fmt::format(
+          "resources.memory_limit = {} cannot work for this volume even by spatial blocks: the run needs about {} "
+          "(per-facet stage {}, smallest block {}, final surface and outputs {}); raise the limit",
+          formatBytes(memoryLimit), formatBytes(path.totalBytes()), formatBytes(path.facetStageBytes),
+          formatBytes(path.smallestBlockBytes), formatBytes(path.outputBytes)));
+    }
+  } else if (plan.totalBytes() > memoryLimit) {
     throw ResourceError(fmt::format(
         "resources.memory_limit = {} cannot work for this volume: the run needs about {} (facet window {}, open "
         "facets {}, glued surface {}, whole-volume labels {}); raise the limit",
@@ -273,6 +325,7 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
 
   // 3. Per-facet extraction and simplification into the store.
   SimplifyOptions simplifyOptions = simplifyOptionsFromConfig(config);
+  const fs::path facetData = work / "facets.lmdb" / "data.mdb";
   {
     FacetStore store(work / "facets.lmdb");
     if (!manifest.done("facets")) {
@@ -280,7 +333,12 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
       facetOptions.chunkLayers = chunkLayers;
       facetOptions.simplify = simplify && config.getBool("simplify.per_facet");
       facetOptions.simplifyOptions = simplifyOptions;
-      facetOptions.checkpoint = checkpoint;
+      // One count of unit boundaries; LMDB leaves the store's pages mapped
+      // (resident) as it writes: drop them after every batch.
+      facetOptions.checkpoint = [&] {
+        releaseFileMappings(facetData);
+        checkpoint();
+      };
       const FacetStageStats facetStats = runFacetStage(*volume, index, store, facetOptions, progress);
       json details = {{"facets", facetStats.facets},
                       {"facets_from_store", facetStats.facetsFromStore},
@@ -303,37 +361,140 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
       report["stages"]["facets"] = manifest.units()["facets"];
     }
 
-    // 4. Glue.
-    GlueStats glueStats;
-    SurfaceMesh surface = glueFacets(store, &glueStats);
-    stageReport("glue", glueStats.seconds,
-                {{"facets", glueStats.facets},
-                 {"triangles", glueStats.triangles},
-                 {"vertices", glueStats.vertices},
-                 {"shared_vertices", glueStats.sharedVertices}});
     result.midpointTriangles = report["stages"]["facets"].value("midpoint_triangles", int64_t{0});
-    if (config.getBool("output.glued_ply")) {
-      PlyWriteOptions plyOptions;
-      plyOptions.precision = PlyVertexPrecision::kDouble;
-      writePlyMesh(out / "glued.ply", surface, plyOptions);
-    }
-
-    // 5. Whole-surface simplification (triple lines included).
-    if (simplify) {
+    auto simplifyWhole = [&](SurfaceMesh& surface, json details) {
       auto simplifyStart = Clock::now();
       DomainLabels domain = DomainLabels::fromVolume(*volume);
       const SimplifyResult simplified = simplifySurface(surface, domain, simplifyOptions, progress);
       const SimplifyStats& s = simplified.stats;
-      stageReport("simplify", since(simplifyStart),
-                  {{"input_triangles", s.inputTriangles},
-                   {"output_triangles", s.outputTriangles},
-                   {"input_inner_triangles", s.inputInnerTriangles},
-                   {"output_inner_triangles", s.outputInnerTriangles},
-                   {"collapses", s.collapsesAccepted},
-                   {"collapses_per_second", s.collapsesPerSecond()},
-                   {"min_angle_degrees", s.quality.minAngleDegrees}});
+      details.update({{"input_triangles", s.inputTriangles},
+                      {"output_triangles", s.outputTriangles},
+                      {"input_inner_triangles", s.inputInnerTriangles},
+                      {"output_inner_triangles", s.outputInnerTriangles},
+                      {"collapses", s.collapsesAccepted},
+                      {"collapses_per_second", s.collapsesPerSecond()},
+                      {"min_angle_degrees", s.quality.minAngleDegrees}});
+      stageReport("simplify", since(simplifyStart), details);
       spdlog::info("whole surface: {} -> {} triangles in {:.2f} s", s.inputTriangles, s.outputTriangles,
                    since(simplifyStart));
+    };
+    SurfaceMesh surface;
+    if (!byBlocks) {
+      // 4. Glue.
+      GlueStats glueStats;
+      surface = glueFacets(store, &glueStats);
+      releaseFileMappings(facetData);
+      stageReport("glue", glueStats.seconds,
+                  {{"facets", glueStats.facets},
+                   {"triangles", glueStats.triangles},
+                   {"vertices", glueStats.vertices},
+                   {"shared_vertices", glueStats.sharedVertices}});
+      if (config.getBool("output.glued_ply")) {
+        PlyWriteOptions plyOptions;
+        plyOptions.precision = PlyVertexPrecision::kDouble;
+        writePlyMesh(out / "glued.ply", surface, plyOptions);
+      }
+      // 5. Whole-surface simplification (triple lines included).
+      if (simplify) simplifyWhole(surface, json::object());
+    } else {
+      // 4. Glue into the block store, facet by facet.
+      const fs::path blockFolder = work / "blocks.lmdb";
+      if (!manifest.done("block_store")) {
+        fs::remove_all(blockFolder, error);
+        if (error) throw ResourceError(fmt::format("cannot clear {}: {}", blockFolder.string(), error.message()));
+      }
+      BlockStore blocks(blockFolder);
+      if (!manifest.done("block_store")) {
+        BlockBuildOptions buildOptions;
+        buildOptions.layout = blockStoreLayout(header);
+        buildOptions.bufferTriangles =
+            std::clamp<int64_t>((memoryLimit - kBaseBytes) / 3 / kBufferedTriangleBytes, 1 << 14, 1 << 22);
+        buildOptions.afterFlush = [&] { releaseFileMappings(facetData); };
+        const BlockBuildStats built = buildBlockStore(store, header, blocks, buildOptions);
+        releaseFileMappings(facetData);
+        json details = {{"facets", built.facets},
+                        {"triangles", built.triangles},
+                        {"cell_voxels", buildOptions.layout.cellVoxels},
+                        {"cells", buildOptions.layout.cellCount()},
+                        {"chunks", built.chunks},
+                        {"transactions", built.flushes},
+                        {"store_bytes", directoryBytes(blockFolder)}};
+        spdlog::info("glue: {} facets, {} triangles into the block store ({} cells of {} voxels) in {:.2f} s",
+                     built.facets, built.triangles, buildOptions.layout.cellCount(), buildOptions.layout.cellVoxels,
+                     built.seconds);
+        stageReport("glue", built.seconds, details);
+        manifest.markDone("block_store", details);
+        checkpoint();
+      } else {
+        report["stages"]["glue"] = manifest.units()["block_store"];
+      }
+
+      // 5. Simplification by blocks, twice (the second grid shifted by half
+      // a block), then the whole surface when it fits.
+      BlockPlanOptions planOptions;
+      planOptions.memoryBytes = memoryLimit - kBaseBytes;
+      planOptions.marginVoxels = blockMargin;
+      planOptions.blockVoxels = blockVoxels;
+      // A resumed run keeps the grid it started with (memory_limit is not
+      // part of the fingerprint).
+      if (const auto planned = blocks.getMeta("block_voxels")) planOptions.blockVoxels = std::stoll(*planned);
+      const BlockPlan blockPlan = planBlocks(blocks, header, planOptions);
+      const int64_t plannedVoxels = blockPlan.blockCells * blocks.layout().cellVoxels;
+      if (!blocks.getMeta("block_voxels")) {
+        const std::vector<std::pair<std::string, std::string>> meta{{"block_voxels", std::to_string(plannedVoxels)}};
+        blocks.update({}, {}, meta);
+      }
+      spdlog::info("blocks of {} voxels (margin {}): {} blocks in two passes, worst block about {} triangles, {}",
+                   plannedVoxels, blockMargin, blockPlan.blockCount(), blockPlan.maxLoadedTriangles,
+                   formatBytes(blockPlan.maxBlockBytes));
+      BlockStageOptions stageOptions;
+      stageOptions.plan = blockPlan;
+      stageOptions.simplifyOptions = simplifyOptions;
+      stageOptions.checkpoint = [&] { checkpoint(); };
+      const BlockPassStats passes =
+          runBlockPasses(*volume, blocks, stageOptions, progress, [&](const BlockResult& block) {
+            manifest.markDone(fmt::format("block {}.{}", block.pass, block.block),
+                              {{"loaded_triangles", block.loadedTriangles},
+                               {"free_vertices", block.freeVertices},
+                               {"output_triangles", block.outputTriangles},
+                               {"collapses", block.collapses},
+                               {"domain_voxels", block.domainVoxels},
+                               {"attempts", block.attempts},
+                               {"changed", block.changed},
+                               {"seconds", block.seconds}});
+          });
+      json blockDetails = {{"block_voxels", plannedVoxels},
+                           {"margin_voxels", blockMargin},
+                           {"blocks", passes.blocks},
+                           {"blocks_from_store", passes.blocksFromStore},
+                           {"planned_max_block_bytes", blockPlan.maxBlockBytes},
+                           {"planned_max_loaded_triangles", blockPlan.maxLoadedTriangles},
+                           {"max_loaded_triangles", passes.maxLoadedTriangles},
+                           {"max_domain_voxels", passes.maxDomainVoxels},
+                           {"input_triangles", report["stages"]["glue"].value("triangles", int64_t{0})},
+                           {"output_triangles", passes.outputTriangles},
+                           {"collapses", passes.collapses},
+                           {"retries", passes.retries},
+                           {"unchanged_blocks", passes.unchangedBlocks}};
+      stageReport("blocks", passes.seconds, blockDetails);
+      spdlog::info("blocks: {} -> {} triangles in {} blocks ({} retried, {} unchanged), {:.2f} s",
+                   blockDetails["input_triangles"].get<int64_t>(), passes.outputTriangles, passes.blocks,
+                   passes.retries, passes.unchangedBlocks, passes.seconds);
+      surface = assembleBlockSurface(blocks);
+      if (config.getBool("output.glued_ply")) {
+        spdlog::warn("output.glued_ply: not written, the glued surface is never whole in memory on the block path");
+      }
+      const int64_t finalBytes = kBaseBytes + static_cast<int64_t>(surface.triangles.size()) * kGluedTriangleBytes +
+                                 plan.wholeDomainBytes;
+      if (finalBytes <= memoryLimit) {
+        simplifyWhole(surface, {{"after", "blocks"}});
+      } else {
+        const std::string reason =
+            fmt::format("skipped: the whole surface's simplification needs about {} of the {} budget",
+                        formatBytes(finalBytes), formatBytes(memoryLimit));
+        spdlog::warn("final whole-surface pass {}; the output is the block passes' result", reason);
+        report["stages"]["simplify"] = {{"after", "blocks"}, {"skipped", reason}};
+      }
     }
     surface.vertexIds.clear();
     result.outputTriangles = static_cast<int64_t>(surface.triangles.size());
@@ -369,7 +530,17 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
     stageReport("outputs", since(outputStart), {{"files", outputs}});
 
     // 7. Verification.
-    if (config.getBool("verify.enabled")) {
+    const int64_t verifyBytes =
+        kBaseBytes + static_cast<int64_t>(surface.triangles.size()) * kVerifyTriangleBytes + plan.windowBytes;
+    const bool verifyFits = verifyBytes <= memoryLimit;
+    if (config.getBool("verify.enabled") && !verifyFits) {
+      const std::string reason = fmt::format(
+          "skipped for the memory budget: verification needs about {} of {}; run `grainmesh verify` separately",
+          formatBytes(verifyBytes), formatBytes(memoryLimit));
+      spdlog::warn("verify: {}", reason);
+      report["stages"]["verify"] = {{"skipped", reason}};
+    }
+    if (config.getBool("verify.enabled") && verifyFits) {
       auto verifyStart = Clock::now();
       const VerifyReport verifyReport = verifyMesh(*volume, surface, VerifyOptions{}, progress);
       writeVerifyReportJson(out / "verify.json", verifyReport);

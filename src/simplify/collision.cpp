@@ -173,6 +173,51 @@ DomainLabels DomainLabels::fromVolume(VolumeReader& volume) {
   return domain;
 }
 
+DomainLabels DomainLabels::fromVolumeBox(VolumeReader& volume, const std::array<int64_t, 3>& begin,
+                                         const std::array<int64_t, 3>& end) {
+  const VolumeHeader& full = volume.header();
+  const std::array<int64_t, 3> n{full.dims.nx, full.dims.ny, full.dims.nz};
+  VolumeHeader header = full;
+  header.knownSlices.clear();
+  std::array<int64_t, 3> size{};
+  for (int a = 0; a < 3; ++a) {
+    if (begin[a] < 0 || begin[a] >= end[a] || end[a] > n[a]) {
+      throw ConfigError(fmt::format("simplify: voxel box [{}, {}) on axis {} is not within 0..{}", begin[a], end[a], a,
+                                    n[a]));
+    }
+    size[a] = end[a] - begin[a];
+    header.origin[a] = full.origin[a] + full.spacing[a] * static_cast<double>(begin[a]);
+  }
+  header.dims.nx = size[0];
+  header.dims.ny = size[1];
+  header.dims.nz = size[2];
+  DomainLabels domain(header);
+  // A cube needs all eight corners: the box's own voxels, or the void padding
+  // where the box reaches the volume's faces.
+  for (int a = 0; a < 3; ++a) {
+    domain.cubeBegin_[a] = begin[a] == 0 ? -1 : 0;
+    domain.cubeEnd_[a] = end[a] == n[a] ? size[a] : size[a] - 1;
+  }
+  std::vector<int32_t> slice(static_cast<size_t>(full.dims.sliceVoxels()));
+  std::vector<int32_t> part(static_cast<size_t>(size[0] * size[1]));
+  for (int64_t z = begin[2]; z < end[2]; ++z) {
+    volume.readLabels(z, slice);
+    for (int64_t y = 0; y < size[1]; ++y) {
+      const int32_t* row = slice.data() + (begin[1] + y) * n[0] + begin[0];
+      for (int64_t x = 0; x < size[0]; ++x) {
+        if (row[x] < kVoidLabel) {
+          throw InputError(fmt::format("{}: slice {} has label {} at voxel ({}, {}); simplification needs a fully "
+                                       "segmented volume (labels >= -1): interpolate it first",
+                                       volume.source(), z, row[x], begin[0] + x, begin[1] + y));
+        }
+      }
+      std::copy_n(row, size[0], part.data() + y * size[0]);
+    }
+    domain.setSlice(z - begin[2], part);
+  }
+  return domain;
+}
+
 void DomainLabels::setSlice(int64_t z, std::span<const int32_t> labels) {
   const Dims& d = header_.dims;
   if (z < 0 || z >= d.nz || static_cast<int64_t>(labels.size()) != d.sliceVoxels()) {

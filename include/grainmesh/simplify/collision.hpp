@@ -43,6 +43,13 @@ class DomainLabels {
   // Reads every slice. Throws InputError naming the slice for an unknown
   // (-2) or otherwise invalid label: the domain must be fully segmented.
   static DomainLabels fromVolume(VolumeReader& volume);
+  // The voxel box [begin, end) of `volume` (x, y, z; within the volume) as a
+  // domain of its own, for out-of-core blocks: cubes reaching beyond the box
+  // are unknown (queries meeting them are refused), except where the box
+  // touches the volume's faces, where the real void padding is known. Same
+  // label checks as fromVolume.
+  static DomainLabels fromVolumeBox(VolumeReader& volume, const std::array<int64_t, 3>& begin,
+                                    const std::array<int64_t, 3>& end);
 
   // Copies voxel slice z (nx*ny labels, x fastest).
   void setSlice(int64_t z, std::span<const int32_t> labels);

@@ -1,0 +1,312 @@
+// The block path: block store, block-wise simplification, and `grainmesh run`
+// with it (budget, kill -9 and resume, threads).
+#include "grainmesh/pipeline/block_stage.hpp"
+
+#include <gtest/gtest.h>
+#include <tbb/global_control.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdlib>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <set>
+#include <sstream>
+#include <thread>
+
+#include "grainmesh/errors.hpp"
+#include "grainmesh/extract/facet_index.hpp"
+#include "grainmesh/io/memory_volume.hpp"
+#include "grainmesh/io/ply_mesh.hpp"
+#include "grainmesh/pipeline/facet_stage.hpp"
+#include "grainmesh/simplify/collision.hpp"
+#include "grainmesh/verify/verify_mesh.hpp"
+#include "test_support.hpp"
+
+namespace grainmesh {
+namespace {
+
+namespace fs = std::filesystem;
+using testing::runCli;
+using testing::ScratchDir;
+
+std::multiset<std::array<uint64_t, 5>> triangleKeys(const SurfaceMesh& mesh) {
+  std::multiset<std::array<uint64_t, 5>> keys;
+  for (size_t t = 0; t < mesh.triangles.size(); ++t) {
+    std::array<uint64_t, 3> ids{};
+    for (int c = 0; c < 3; ++c) ids[c] = mesh.vertexIds[mesh.triangles[t][c]];
+    const auto smallest = std::min_element(ids.begin(), ids.end()) - ids.begin();
+    std::rotate(ids.begin(), ids.begin() + smallest, ids.end());
+    keys.insert({ids[0], ids[1], ids[2], static_cast<uint64_t>(static_cast<uint32_t>(mesh.triangleLabels[t][0])),
+                 static_cast<uint64_t>(static_cast<uint32_t>(mesh.triangleLabels[t][1]))});
+  }
+  return keys;
+}
+
+// A volume, its per-facet store and the block store built from it.
+struct Fixture {
+  Fixture(Dims dims, int64_t grains, uint64_t seed)
+      : volume(testing::synthVolume(SynthShape::kVoronoi, dims, grains, seed)),
+        facets(scratch / "facets"),
+        blocks(scratch / "blocks") {
+    const FacetIndex index = buildFacetIndex(volume);
+    FacetStageOptions options;
+    options.chunkLayers = 4;
+    runFacetStage(volume, index, facets, options);
+    BlockBuildOptions build;
+    build.layout = blockStoreLayout(volume.header());
+    build.bufferTriangles = 5000;  // several transactions
+    buildStats = buildBlockStore(facets, volume.header(), blocks, build);
+  }
+  BlockPlan plan(int64_t blockVoxels) const {
+    BlockPlanOptions options;
+    options.blockVoxels = blockVoxels;
+    options.marginVoxels = 16;
+    return planBlocks(blocks, volume.header(), options);
+  }
+  ScratchDir scratch;
+  MemoryVolume volume;
+  FacetStore facets;
+  BlockStore blocks;
+  BlockBuildStats buildStats;
+};
+
+TEST(BlockStore, ChunksRoundTripAndCorruptionIsAnInputError) {
+  SurfaceMesh chunk;
+  chunk.vertices = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}};
+  chunk.vertexIds = {7, 9, 11};
+  chunk.triangles = {{0, 1, 2}};
+  chunk.triangleLabels = {{-1, 3}};
+  const std::vector<uint8_t> bytes = encodeBlockChunk(chunk);
+  const SurfaceMesh back = decodeBlockChunk(bytes);
+  EXPECT_EQ(back.vertices, chunk.vertices);
+  EXPECT_EQ(back.vertexIds, chunk.vertexIds);
+  EXPECT_EQ(back.triangles, chunk.triangles);
+  EXPECT_EQ(back.triangleLabels, chunk.triangleLabels);
+  EXPECT_THROW(decodeBlockChunk(std::span(bytes).first(bytes.size() - 1)), InputError);
+  std::vector<uint8_t> bad = bytes;
+  bad[0] ^= 1;
+  EXPECT_THROW(decodeBlockChunk(bad), InputError);
+}
+
+TEST(BlockStore, HoldsExactlyTheGluedFacetsAndSurvivesReopening) {
+  Fixture f({24, 22, 14}, 14, 3);
+  const SurfaceMesh glued = glueFacets(f.facets);
+  EXPECT_GT(f.buildStats.flushes, 1);
+  EXPECT_EQ(f.blocks.triangleCount(), static_cast<int64_t>(glued.triangles.size()));
+  const SurfaceMesh assembled = assembleBlockSurface(f.blocks);
+  EXPECT_EQ(assembled.vertices.size(), glued.vertices.size());
+  EXPECT_EQ(triangleKeys(assembled), triangleKeys(glued));
+  // Every triangle sits in the cell of its centroid, inside the cell's box.
+  const auto& cells = f.blocks.cells();
+  int64_t counted = 0;
+  for (size_t cell = 0; cell < cells.size(); ++cell) {
+    f.blocks.forEachChunk(static_cast<int64_t>(cell), [&](const SurfaceMesh& chunk) {
+      for (const auto& tri : chunk.triangles) {
+        Vec3 c{};
+        for (int a = 0; a < 3; ++a) {
+          c[a] = (chunk.vertices[tri[0]][a] + chunk.vertices[tri[1]][a] + chunk.vertices[tri[2]][a]) / 3;
+        }
+        for (int32_t v : tri) {
+          for (int a = 0; a < 3; ++a) {
+            EXPECT_GE(chunk.vertices[v][a], cells[cell].lo[a]);
+            EXPECT_LE(chunk.vertices[v][a], cells[cell].hi[a]);
+          }
+        }
+        EXPECT_EQ(cellOfPoint(f.blocks.layout(), f.volume.header(), c), static_cast<int64_t>(cell));
+        ++counted;
+      }
+    });
+  }
+  EXPECT_EQ(counted, f.blocks.triangleCount());
+  BlockStore reopened(f.scratch / "blocks");
+  EXPECT_EQ(reopened.triangleCount(), f.blocks.triangleCount());
+  EXPECT_EQ(reopened.layout().cells, f.blocks.layout().cells);
+}
+
+TEST(BlockStage, BlockResultIsValidAndWithinFivePercentOfTheWholeSurfacePass) {
+  Fixture f({40, 32, 16}, 24, 9);
+  // In memory: the glued surface simplified whole.
+  SurfaceMesh whole = glueFacets(f.facets);
+  const DomainLabels domain = DomainLabels::fromVolume(f.volume);
+  simplifySurface(whole, domain);
+  // By blocks of 24 voxels (2 x 2 x 1, then the shifted grid: 3 x 2 x 1).
+  BlockStageOptions options;
+  options.plan = f.plan(24);
+  EXPECT_EQ(options.plan.blockCount(), 10);
+  std::vector<BlockResult> results;
+  const BlockPassStats stats =
+      runBlockPasses(f.volume, f.blocks, options, nullProgress(), [&](const BlockResult& r) { results.push_back(r); });
+  EXPECT_EQ(stats.blocks, options.plan.blockCount());
+  EXPECT_EQ(static_cast<int64_t>(results.size()), stats.blocks);
+  EXPECT_GT(stats.collapses, 0);
+  EXPECT_LE(stats.maxLoadedTriangles, options.plan.maxLoadedTriangles);
+  const SurfaceMesh blocked = assembleBlockSurface(f.blocks);
+  EXPECT_EQ(static_cast<int64_t>(blocked.triangles.size()), stats.outputTriangles);
+  const double ratio = double(blocked.triangles.size()) / double(whole.triangles.size());
+  EXPECT_NEAR(ratio, 1.0, 0.05) << blocked.triangles.size() << " by blocks vs " << whole.triangles.size();
+  const VerifyReport report = verifyMesh(f.volume, blocked, VerifyOptions{});
+  EXPECT_EQ(report.separation.violations, 0);
+  EXPECT_EQ(report.mesh.intersections.intersectingPairs, 0);
+  EXPECT_TRUE(report.passed()) << formatVerifySummary(report);
+}
+
+TEST(BlockStage, ResultDoesNotDependOnTheThreadCount) {
+  std::vector<SurfaceMesh> meshes;
+  for (int threads : {1, 2}) {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, static_cast<size_t>(threads));
+    Fixture f({40, 32, 16}, 24, 9);
+    BlockStageOptions options;
+    options.plan = f.plan(20);
+    options.simplifyOptions.parallelMinTriangles = 1000;  // slabs inside the blocks too
+    options.simplifyOptions.slabCells = 4;
+    runBlockPasses(f.volume, f.blocks, options);
+    meshes.push_back(assembleBlockSurface(f.blocks));
+  }
+  EXPECT_EQ(meshes[0].vertices, meshes[1].vertices);
+  EXPECT_EQ(meshes[0].vertexIds, meshes[1].vertexIds);
+  EXPECT_EQ(meshes[0].triangles, meshes[1].triangles);
+  EXPECT_EQ(meshes[0].triangleLabels, meshes[1].triangleLabels);
+}
+
+TEST(BlockStage, InterruptedPassContinuesToTheSameResult) {
+  Fixture a({32, 28, 14}, 16, 2), b({32, 28, 14}, 16, 2);
+  BlockStageOptions options;
+  options.plan = a.plan(12);
+  runBlockPasses(a.volume, a.blocks, options);
+  // Stop b after three blocks, reopen its store and continue.
+  int64_t blocksRun = 0;
+  BlockStageOptions stopping = options;
+  stopping.checkpoint = [&] {
+    if (++blocksRun == 3) throw InterruptedError("test stop");
+  };
+  EXPECT_THROW(runBlockPasses(b.volume, b.blocks, stopping), InterruptedError);
+  BlockStore reopened(b.scratch / "blocks");
+  const BlockPassStats resumed = runBlockPasses(b.volume, reopened, options);
+  EXPECT_EQ(resumed.blocksFromStore, 3);
+  const SurfaceMesh expected = assembleBlockSurface(a.blocks), got = assembleBlockSurface(reopened);
+  EXPECT_EQ(got.vertices, expected.vertices);
+  EXPECT_EQ(got.triangles, expected.triangles);
+}
+
+TEST(BlockStage, PlanFitsTheBudgetAndRefusesOneTooSmall) {
+  Fixture f({40, 32, 16}, 24, 9);
+  BlockPlanOptions options;
+  options.memoryBytes = int64_t{1} << 30;
+  const BlockPlan roomy = planBlocks(f.blocks, f.volume.header(), options);
+  EXPECT_EQ(roomy.blockCount(), 1);  // everything in one block
+  options.blockVoxels = 16;
+  const BlockPlan small = planBlocks(f.blocks, f.volume.header(), options);
+  EXPECT_GT(small.blockCount(), 10);
+  EXPECT_LE(small.maxLoadedTriangles, f.blocks.triangleCount());
+  options.blockVoxels = 0;
+  options.memoryBytes = 1000;
+  try {
+    planBlocks(f.blocks, f.volume.header(), options);
+    FAIL() << "expected a ResourceError";
+  } catch (const ResourceError& error) {
+    EXPECT_NE(std::string(error.what()).find("smallest block"), std::string::npos) << error.what();
+  }
+}
+
+// ---------------------------------------------------------------------------
+// `grainmesh run` on the block path.
+
+std::string readBytes(const fs::path& path) {
+  std::ifstream stream(path, std::ios::binary);
+  std::ostringstream bytes;
+  bytes << stream.rdbuf();
+  return bytes.str();
+}
+
+nlohmann::json readJson(const fs::path& path) {
+  std::ifstream stream(path);
+  return nlohmann::json::parse(stream);
+}
+
+class RunBlocks : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    const auto synth = runCli("-q synth voronoi --size 28x24x13 --grains 14 --keep-every 4 --seed 5 -o " +
+                              (scratch / "in.h5").string());
+    ASSERT_EQ(synth.exitCode, 0) << synth.output;
+  }
+  fs::path config(const std::string& name, const std::string& simplifyExtra = "", const std::string& extra = "") {
+    const fs::path path = scratch / (name + ".toml");
+    std::ofstream(path) << "version = 1\n[input]\npath = \"" << (scratch / "in.sparse.h5").string()
+                        << "\"\n[output]\nfolder = \"" << (scratch / name).string()
+                        << "\"\n[simplify]\nchunk_layers = 3\n"
+                        << simplifyExtra << extra;
+    return path;
+  }
+  ScratchDir scratch;
+};
+
+TEST_F(RunBlocks, BlockPathVerifiesAndAgreesWithTheInMemoryPathWithinFivePercent) {
+  const auto blocks = runCli("run " + config("blocks", "block_voxels = 8\n").string());
+  ASSERT_EQ(blocks.exitCode, 0) << blocks.output;
+  ASSERT_EQ(runCli("-q run " + config("memory").string()).exitCode, 0);
+  const nlohmann::json report = readJson(scratch / "blocks" / "report.json");
+  EXPECT_TRUE(report["stages"].contains("blocks"));
+  EXPECT_GT(report["stages"]["blocks"]["blocks"].get<int64_t>(), 10);
+  EXPECT_GT(report["stages"]["blocks"]["collapses"].get<int64_t>(), 0);
+  EXPECT_TRUE(report["stages"]["verify"]["passed"].get<bool>());
+  EXPECT_EQ(report["stages"]["verify"]["violations"], 0);
+  EXPECT_EQ(report["stages"]["verify"]["intersecting_pairs"], 0);
+  const double byBlocks = report["output_triangles"];
+  const double inMemory = readJson(scratch / "memory" / "report.json")["output_triangles"];
+  EXPECT_NEAR(byBlocks / inMemory, 1.0, 0.05) << byBlocks << " vs " << inMemory;
+  EXPECT_EQ(static_cast<int64_t>(readPlyMesh(scratch / "blocks" / "surface.ply").triangles.size()),
+            report["output_triangles"].get<int64_t>());
+}
+
+TEST_F(RunBlocks, OneAndTwoThreadsGiveIdenticalOutputs) {
+  for (int threads : {1, 2}) {
+    const std::string name = "t" + std::to_string(threads);
+    const auto result = runCli("-q run " + config(name, "block_voxels = 12\n").string() +
+                               " --set resources.threads=" + std::to_string(threads));
+    ASSERT_EQ(result.exitCode, 0) << result.output;
+  }
+  EXPECT_EQ(readBytes(scratch / "t1" / "surface.ply"), readBytes(scratch / "t2" / "surface.ply"));
+}
+
+TEST_F(RunBlocks, KillNineInTheBlockStageThenResumeGivesIdenticalOutputs) {
+  ASSERT_EQ(runCli("-q run " + config("reference", "block_voxels = 8\n").string()).exitCode, 0);
+  const nlohmann::json reference = readJson(scratch / "reference" / "report.json");
+  // Unit boundaries: the volume, every facet batch, the block store, then
+  // each block. Pause after the fourth block.
+  const int64_t pauseAt = 1 + reference["stages"]["facets"]["batches"].get<int64_t>() + 1 + 4;
+  const fs::path crashed = config("crashed", "block_voxels = 8\n");
+  const fs::path marker = scratch / "paused";
+  const std::string background = std::string(GRAINMESH_CLI) + " -q --no-progress run " + crashed.string() +
+                                 " --debug-pause-after-batches " + std::to_string(pauseAt) +
+                                 " --debug-pause-marker " + marker.string() + " >/dev/null 2>&1 &";
+  ASSERT_EQ(std::system(background.c_str()), 0);
+  for (int i = 0; i < 900 && !fs::exists(marker); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  ASSERT_TRUE(fs::exists(marker));
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  ASSERT_EQ(std::system(("kill -9 $(cat " + marker.string() + ")").c_str()), 0);
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  EXPECT_FALSE(fs::exists(scratch / "crashed" / "surface.ply"));
+  const nlohmann::json manifest = readJson(scratch / "crashed" / "work" / "manifest.json");
+  EXPECT_TRUE(manifest["units"].contains("block 0.3"));
+  EXPECT_FALSE(manifest["units"].contains("block 0.4"));
+  const auto resumed = runCli("run " + crashed.string() + " --resume");
+  ASSERT_EQ(resumed.exitCode, 0) << resumed.output;
+  const nlohmann::json report = readJson(scratch / "crashed" / "report.json");
+  EXPECT_EQ(report["stages"]["blocks"]["blocks_from_store"].get<int64_t>(), 4);
+  for (const char* file : {"surface.ply", "surface.drc"}) {
+    EXPECT_EQ(readBytes(scratch / "crashed" / file), readBytes(scratch / "reference" / file)) << file;
+  }
+}
+
+TEST_F(RunBlocks, BudgetTooSmallForEvenOneBlockFailsEarlyWithExitFour) {
+  const auto result = runCli("run " + config("small").string() + " --set resources.memory_limit=\\\"1MiB\\\"");
+  EXPECT_EQ(result.exitCode, 4) << result.output;
+  EXPECT_NE(result.output.find("even by spatial blocks"), std::string::npos) << result.output;
+  EXPECT_NE(result.output.find("raise the limit"), std::string::npos) << result.output;
+  EXPECT_FALSE(fs::exists(scratch / "small" / "work" / "facets.lmdb"));
+}
+
+}  // namespace
+}  // namespace grainmesh
