@@ -16,6 +16,7 @@
 #include <unordered_map>
 
 #include "grainmesh/errors.hpp"
+#include "pipeline/lmdb_records.hpp"
 #include "grainmesh/simplify/collision.hpp"
 
 namespace grainmesh {
@@ -28,19 +29,11 @@ double since(Clock::time_point start) { return std::chrono::duration<double>(Clo
 constexpr uint32_t kChunkMagic = 0x47424331;  // "GBC1"
 constexpr double kInfinity = std::numeric_limits<double>::infinity();
 
-void check(int rc, const std::string& what) {
-  if (rc != MDB_SUCCESS) throw ResourceError(fmt::format("block store: {}: {}", what, mdb_strerror(rc)));
-}
+constexpr const char* kStoreName = "block store";
+void check(int rc, const std::string& what) { lmdb_records::check(rc, kStoreName, what); }
 
-// Big-endian keys sort numerically in LMDB's default byte order.
-void putBigEndian(uint8_t* out, uint64_t value, int bytes) {
-  for (int i = 0; i < bytes; ++i) out[i] = static_cast<uint8_t>(value >> (8 * (bytes - 1 - i)));
-}
-uint64_t getBigEndian(const uint8_t* in, int bytes) {
-  uint64_t value = 0;
-  for (int i = 0; i < bytes; ++i) value = (value << 8) | in[i];
-  return value;
-}
+using lmdb_records::getBigEndian;
+using lmdb_records::putBigEndian;
 std::array<uint8_t, 8> cellKey(int64_t cell) {
   std::array<uint8_t, 8> key{};
   putBigEndian(key.data(), static_cast<uint64_t>(cell), 8);
@@ -53,50 +46,9 @@ std::array<uint8_t, 12> chunkKey(int64_t cell, uint32_t sequence) {
   return key;
 }
 
-template <typename T>
-void append(std::vector<uint8_t>& out, const T* data, size_t count) {
-  const size_t size = count * sizeof(T), offset = out.size();
-  if (size == 0) return;
-  out.resize(offset + size);
-  std::memcpy(out.data() + offset, data, size);
-}
-
-class Reader {
- public:
-  explicit Reader(std::span<const uint8_t> bytes) : bytes_(bytes) {}
-  template <typename T>
-  void read(T* data, size_t count) {
-    const size_t size = count * sizeof(T);
-    if (size == 0) return;
-    if (size > bytes_.size() - offset_) throw InputError("block store: truncated chunk");
-    std::memcpy(data, bytes_.data() + offset_, size);
-    offset_ += size;
-  }
-  template <typename T>
-  T value() {
-    T v{};
-    read(&v, 1);
-    return v;
-  }
-  bool atEnd() const { return offset_ == bytes_.size(); }
-
- private:
-  std::span<const uint8_t> bytes_;
-  size_t offset_ = 0;
-};
-
-struct Txn {
-  MDB_txn* txn = nullptr;
-  Txn(MDB_env* env, unsigned flags) { check(mdb_txn_begin(env, nullptr, flags, &txn), "begin transaction"); }
-  ~Txn() {
-    if (txn) mdb_txn_abort(txn);
-  }
-  void commit() {
-    const int rc = mdb_txn_commit(txn);
-    txn = nullptr;
-    check(rc, "commit");
-  }
-};
+using lmdb_records::append;
+using lmdb_records::Reader;
+using lmdb_records::Txn;
 
 // The per-cell record of the cells table: triangles, next chunk, box.
 constexpr size_t kCellInfoBytes = 8 + 4 + 4 + 48;
@@ -187,7 +139,7 @@ std::vector<uint8_t> encodeBlockChunk(const SurfaceMesh& chunk) {
 }
 
 SurfaceMesh decodeBlockChunk(std::span<const uint8_t> bytes) {
-  Reader reader(bytes);
+  Reader reader(bytes, kStoreName);
   if (reader.value<uint32_t>() != kChunkMagic) throw InputError("block store: not a chunk (bad magic)");
   const auto vertices = reader.value<uint64_t>();
   const auto triangles = reader.value<uint64_t>();
@@ -248,17 +200,8 @@ struct BlockStore::Impl {
 BlockStore::BlockStore(const std::filesystem::path& folder, const BlockStoreOptions& options)
     : impl_(std::make_unique<Impl>()) {
   impl_->folder = folder;
-  std::error_code error;
-  std::filesystem::create_directories(folder, error);
-  if (error) throw ResourceError(fmt::format("block store: cannot create {}: {}", folder.string(), error.message()));
-  check(mdb_env_create(&impl_->env), "create environment");
-  check(mdb_env_set_maxdbs(impl_->env, 4), "set max dbs");
-  check(mdb_env_set_mapsize(impl_->env, options.mapSizeBytes), "set map size");
-  const int rc = mdb_env_open(impl_->env, folder.c_str(), MDB_NOTLS, 0644);
-  if (rc != MDB_SUCCESS) {
-    throw ResourceError(fmt::format("block store: cannot open {}: {}", folder.string(), mdb_strerror(rc)));
-  }
-  Txn txn(impl_->env, 0);
+  impl_->env = lmdb_records::openEnvironment(kStoreName, folder, options.mapSizeBytes);
+  Txn txn(kStoreName, impl_->env, 0);
   check(mdb_dbi_open(txn.txn, "chunks", MDB_CREATE, &impl_->chunks), "open chunks table");
   check(mdb_dbi_open(txn.txn, "cells", MDB_CREATE, &impl_->cells), "open cells table");
   check(mdb_dbi_open(txn.txn, "meta", MDB_CREATE, &impl_->meta), "open meta table");
@@ -271,7 +214,7 @@ BlockStore::BlockStore(const std::filesystem::path& folder, const BlockStoreOpti
       throw InputError(fmt::format("block store {}: corrupt layout \"{}\"", folder.string(), *text));
     }
     impl_->cellInfo.assign(static_cast<size_t>(layout.cellCount()), emptyCell());
-    Txn read(impl_->env, MDB_RDONLY);
+    Txn read(kStoreName, impl_->env, MDB_RDONLY);
     MDB_cursor* cursor = nullptr;
     check(mdb_cursor_open(read.txn, impl_->cells, &cursor), "open cursor");
     MDB_val k{}, v{};
@@ -294,7 +237,7 @@ BlockStore::~BlockStore() = default;
 
 void BlockStore::reset(const BlockStoreLayout& layout) {
   if (layout.cellVoxels <= 0 || layout.cellCount() <= 0) throw ConfigError("block store: empty layout");
-  Txn txn(impl_->env, 0);
+  Txn txn(kStoreName, impl_->env, 0);
   check(mdb_drop(txn.txn, impl_->chunks, 0), "clear chunks");
   check(mdb_drop(txn.txn, impl_->cells, 0), "clear cells");
   check(mdb_drop(txn.txn, impl_->meta, 0), "clear meta");
@@ -311,7 +254,7 @@ int64_t BlockStore::triangleCount() const { return impl_->triangles; }
 
 void BlockStore::forEachChunk(int64_t cell, const std::function<void(const SurfaceMesh&)>& visit) const {
   const BlockCellInfo& info = impl_->cellInfo.at(static_cast<size_t>(cell));
-  Txn txn(impl_->env, MDB_RDONLY);
+  Txn txn(kStoreName, impl_->env, MDB_RDONLY);
   for (uint32_t s = 0; s < info.nextChunk; ++s) {
     auto key = chunkKey(cell, s);
     MDB_val k{key.size(), key.data()}, v{};
@@ -323,7 +266,7 @@ void BlockStore::forEachChunk(int64_t cell, const std::function<void(const Surfa
 }
 
 void BlockStore::forEachChunk(const std::function<void(int64_t, const SurfaceMesh&)>& visit) const {
-  Txn txn(impl_->env, MDB_RDONLY);
+  Txn txn(kStoreName, impl_->env, MDB_RDONLY);
   MDB_cursor* cursor = nullptr;
   check(mdb_cursor_open(txn.txn, impl_->chunks, &cursor), "open cursor");
   MDB_val k{}, v{};
@@ -351,7 +294,7 @@ void BlockStore::update(std::span<const int64_t> replaced, std::span<const std::
     if (found == changed.end()) found = changed.emplace(cell, impl_->cellInfo[static_cast<size_t>(cell)]).first;
     return found->second;
   };
-  Txn txn(impl_->env, 0);
+  Txn txn(kStoreName, impl_->env, 0);
   // The writes read B-tree pages through the map: release them every so
   // often (the transaction's own dirty pages are in heap memory).
   int64_t sinceRelease = 0;
@@ -404,7 +347,7 @@ void BlockStore::update(std::span<const int64_t> replaced, std::span<const std::
 }
 
 std::optional<std::string> BlockStore::getMeta(const std::string& key) const {
-  Txn txn(impl_->env, MDB_RDONLY);
+  Txn txn(kStoreName, impl_->env, MDB_RDONLY);
   MDB_val k{key.size(), const_cast<char*>(key.data())}, v{};
   const int rc = mdb_get(txn.txn, impl_->meta, &k, &v);
   if (rc == MDB_NOTFOUND) return std::nullopt;

@@ -7,6 +7,7 @@
 #include <cstring>
 
 #include "grainmesh/errors.hpp"
+#include "pipeline/lmdb_records.hpp"
 
 namespace grainmesh {
 
@@ -14,9 +15,8 @@ namespace {
 
 constexpr uint32_t kRecordMagic = 0x46474d31;  // "GMF1"
 
-void check(int rc, const std::string& what) {
-  if (rc != MDB_SUCCESS) throw ResourceError(fmt::format("facet store: {}: {}", what, mdb_strerror(rc)));
-}
+constexpr const char* kStoreName = "facet store";
+void check(int rc, const std::string& what) { lmdb_records::check(rc, kStoreName, what); }
 
 // Big-endian keys sort numerically in LMDB's default byte order.
 std::array<uint8_t, 8> facetKey(int64_t id) {
@@ -33,51 +33,9 @@ int64_t keyToId(const MDB_val& key) {
   return static_cast<int64_t>(value);
 }
 
-template <typename T>
-void append(std::vector<uint8_t>& out, const T* data, size_t count) {
-  // resize + memcpy: gcc 12 warns falsely (-Wstringop-overflow) on insert.
-  const size_t size = count * sizeof(T), offset = out.size();
-  if (size == 0) return;
-  out.resize(offset + size);
-  std::memcpy(out.data() + offset, data, size);
-}
-
-class Reader {
- public:
-  explicit Reader(std::span<const uint8_t> bytes) : bytes_(bytes) {}
-  template <typename T>
-  void read(T* data, size_t count) {
-    const size_t size = count * sizeof(T);
-    if (size == 0) return;  // memcpy with a null pointer is undefined even for 0 bytes
-    if (size > bytes_.size() - offset_) throw InputError("facet store: truncated facet record");
-    std::memcpy(data, bytes_.data() + offset_, size);
-    offset_ += size;
-  }
-  template <typename T>
-  T value() {
-    T v{};
-    read(&v, 1);
-    return v;
-  }
-  bool atEnd() const { return offset_ == bytes_.size(); }
-
- private:
-  std::span<const uint8_t> bytes_;
-  size_t offset_ = 0;
-};
-
-struct Txn {
-  MDB_txn* txn = nullptr;
-  Txn(MDB_env* env, unsigned flags) { check(mdb_txn_begin(env, nullptr, flags, &txn), "begin transaction"); }
-  ~Txn() {
-    if (txn) mdb_txn_abort(txn);
-  }
-  void commit() {
-    const int rc = mdb_txn_commit(txn);
-    txn = nullptr;
-    check(rc, "commit");
-  }
-};
+using lmdb_records::append;
+using lmdb_records::Reader;
+using lmdb_records::Txn;
 
 }  // namespace
 
@@ -107,7 +65,7 @@ std::vector<uint8_t> encodeFacetRecord(const FacetRecord& record) {
 }
 
 FacetRecord decodeFacetRecord(std::span<const uint8_t> bytes) {
-  Reader reader(bytes);
+  Reader reader(bytes, kStoreName);
   if (reader.value<uint32_t>() != kRecordMagic) throw InputError("facet store: not a facet record (bad magic)");
   const auto vertices = reader.value<uint64_t>();
   const auto triangles = reader.value<uint64_t>();
@@ -148,17 +106,8 @@ struct FacetStore::Impl {
 FacetStore::FacetStore(const std::filesystem::path& folder, const FacetStoreOptions& options)
     : impl_(std::make_unique<Impl>()) {
   impl_->folder = folder;
-  std::error_code error;
-  std::filesystem::create_directories(folder, error);
-  if (error) throw ResourceError(fmt::format("facet store: cannot create {}: {}", folder.string(), error.message()));
-  check(mdb_env_create(&impl_->env), "create environment");
-  check(mdb_env_set_maxdbs(impl_->env, 4), "set max dbs");
-  check(mdb_env_set_mapsize(impl_->env, options.mapSizeBytes), "set map size");
-  const int rc = mdb_env_open(impl_->env, folder.c_str(), MDB_NOTLS, 0644);
-  if (rc != MDB_SUCCESS) {
-    throw ResourceError(fmt::format("facet store: cannot open {}: {}", folder.string(), mdb_strerror(rc)));
-  }
-  Txn txn(impl_->env, 0);
+  impl_->env = lmdb_records::openEnvironment(kStoreName, folder, options.mapSizeBytes);
+  Txn txn(kStoreName, impl_->env, 0);
   check(mdb_dbi_open(txn.txn, "facets", MDB_CREATE, &impl_->facets), "open facets table");
   check(mdb_dbi_open(txn.txn, "meta", MDB_CREATE, &impl_->meta), "open meta table");
   txn.commit();
@@ -167,7 +116,7 @@ FacetStore::FacetStore(const std::filesystem::path& folder, const FacetStoreOpti
 FacetStore::~FacetStore() = default;
 
 void FacetStore::putBatch(std::span<const std::pair<int64_t, const FacetRecord*>> records) {
-  Txn txn(impl_->env, 0);
+  Txn txn(kStoreName, impl_->env, 0);
   for (const auto& [id, record] : records) {
     std::vector<uint8_t> bytes = encodeFacetRecord(*record);
     auto key = facetKey(id);
@@ -179,7 +128,7 @@ void FacetStore::putBatch(std::span<const std::pair<int64_t, const FacetRecord*>
 }
 
 std::optional<FacetRecord> FacetStore::get(int64_t facetId) const {
-  Txn txn(impl_->env, MDB_RDONLY);
+  Txn txn(kStoreName, impl_->env, MDB_RDONLY);
   auto key = facetKey(facetId);
   MDB_val k{key.size(), key.data()}, v{};
   const int rc = mdb_get(txn.txn, impl_->facets, &k, &v);
@@ -189,7 +138,7 @@ std::optional<FacetRecord> FacetStore::get(int64_t facetId) const {
 }
 
 bool FacetStore::contains(int64_t facetId) const {
-  Txn txn(impl_->env, MDB_RDONLY);
+  Txn txn(kStoreName, impl_->env, MDB_RDONLY);
   auto key = facetKey(facetId);
   MDB_val k{key.size(), key.data()}, v{};
   const int rc = mdb_get(txn.txn, impl_->facets, &k, &v);
@@ -200,7 +149,7 @@ bool FacetStore::contains(int64_t facetId) const {
 
 std::vector<int64_t> FacetStore::ids() const {
   std::vector<int64_t> result;
-  Txn txn(impl_->env, MDB_RDONLY);
+  Txn txn(kStoreName, impl_->env, MDB_RDONLY);
   MDB_cursor* cursor = nullptr;
   check(mdb_cursor_open(txn.txn, impl_->facets, &cursor), "open cursor");
   MDB_val k{}, v{};
@@ -213,14 +162,14 @@ std::vector<int64_t> FacetStore::ids() const {
 }
 
 int64_t FacetStore::size() const {
-  Txn txn(impl_->env, MDB_RDONLY);
+  Txn txn(kStoreName, impl_->env, MDB_RDONLY);
   MDB_stat stat{};
   check(mdb_stat(txn.txn, impl_->facets, &stat), "stat");
   return static_cast<int64_t>(stat.ms_entries);
 }
 
 void FacetStore::forEach(const std::function<void(int64_t, const FacetRecord&)>& visit) const {
-  Txn txn(impl_->env, MDB_RDONLY);
+  Txn txn(kStoreName, impl_->env, MDB_RDONLY);
   MDB_cursor* cursor = nullptr;
   check(mdb_cursor_open(txn.txn, impl_->facets, &cursor), "open cursor");
   MDB_val k{}, v{};
@@ -237,7 +186,7 @@ void FacetStore::forEach(const std::function<void(int64_t, const FacetRecord&)>&
 }
 
 void FacetStore::putMeta(const std::string& key, const std::string& value) {
-  Txn txn(impl_->env, 0);
+  Txn txn(kStoreName, impl_->env, 0);
   MDB_val k{key.size(), const_cast<char*>(key.data())};
   MDB_val v{value.size(), const_cast<char*>(value.data())};
   check(mdb_put(txn.txn, impl_->meta, &k, &v, 0), "write meta " + key);
@@ -245,7 +194,7 @@ void FacetStore::putMeta(const std::string& key, const std::string& value) {
 }
 
 std::optional<std::string> FacetStore::getMeta(const std::string& key) const {
-  Txn txn(impl_->env, MDB_RDONLY);
+  Txn txn(kStoreName, impl_->env, MDB_RDONLY);
   MDB_val k{key.size(), const_cast<char*>(key.data())}, v{};
   const int rc = mdb_get(txn.txn, impl_->meta, &k, &v);
   if (rc == MDB_NOTFOUND) return std::nullopt;

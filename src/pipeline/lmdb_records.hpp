@@ -1,0 +1,106 @@
+#pragma once
+// LMDB and byte-record helpers shared by the facet store and the block
+// store (private to src/pipeline). `store` names the store in error
+// messages ("facet store", "block store").
+#include <fmt/format.h>
+#include <lmdb.h>
+
+#include <cstdint>
+#include <cstring>
+#include <filesystem>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "grainmesh/errors.hpp"
+
+namespace grainmesh::lmdb_records {
+
+inline void check(int rc, const char* store, const std::string& what) {
+  if (rc != MDB_SUCCESS) throw ResourceError(fmt::format("{}: {}: {}", store, what, mdb_strerror(rc)));
+}
+
+// Big-endian keys sort numerically in LMDB's default byte order.
+inline void putBigEndian(uint8_t* out, uint64_t value, int bytes) {
+  for (int i = 0; i < bytes; ++i) out[i] = static_cast<uint8_t>(value >> (8 * (bytes - 1 - i)));
+}
+inline uint64_t getBigEndian(const uint8_t* in, int bytes) {
+  uint64_t value = 0;
+  for (int i = 0; i < bytes; ++i) value = (value << 8) | in[i];
+  return value;
+}
+
+template <typename T>
+void append(std::vector<uint8_t>& out, const T* data, size_t count) {
+  // resize + memcpy: gcc 12 warns falsely (-Wstringop-overflow) on insert.
+  const size_t size = count * sizeof(T), offset = out.size();
+  if (size == 0) return;  // memcpy with a null pointer is undefined even for 0 bytes
+  out.resize(offset + size);
+  std::memcpy(out.data() + offset, data, size);
+}
+
+class Reader {
+ public:
+  Reader(std::span<const uint8_t> bytes, const char* store) : bytes_(bytes), store_(store) {}
+  template <typename T>
+  void read(T* data, size_t count) {
+    const size_t size = count * sizeof(T);
+    if (size == 0) return;
+    if (size > bytes_.size() - offset_) throw InputError(fmt::format("{}: truncated record", store_));
+    std::memcpy(data, bytes_.data() + offset_, size);
+    offset_ += size;
+  }
+  template <typename T>
+  T value() {
+    T v{};
+    read(&v, 1);
+    return v;
+  }
+  bool atEnd() const { return offset_ == bytes_.size(); }
+
+ private:
+  std::span<const uint8_t> bytes_;
+  const char* store_;
+  size_t offset_ = 0;
+};
+
+// Creates `folder` and opens an LMDB environment there (one process, several
+// named tables, map of `mapSizeBytes`).
+inline MDB_env* openEnvironment(const char* store, const std::filesystem::path& folder, size_t mapSizeBytes) {
+  std::error_code error;
+  std::filesystem::create_directories(folder, error);
+  if (error) throw ResourceError(fmt::format("{}: cannot create {}: {}", store, folder.string(), error.message()));
+  MDB_env* env = nullptr;
+  check(mdb_env_create(&env), store, "create environment");
+  auto fail = [&](int rc, const std::string& what) {
+    mdb_env_close(env);
+    check(rc, store, what);
+  };
+  if (const int rc = mdb_env_set_maxdbs(env, 4); rc != MDB_SUCCESS) fail(rc, "set max dbs");
+  if (const int rc = mdb_env_set_mapsize(env, mapSizeBytes); rc != MDB_SUCCESS) fail(rc, "set map size");
+  if (const int rc = mdb_env_open(env, folder.c_str(), MDB_NOTLS, 0644); rc != MDB_SUCCESS) {
+    fail(rc, "cannot open " + folder.string());
+  }
+  return env;
+}
+
+// A transaction aborted unless committed.
+struct Txn {
+  MDB_txn* txn = nullptr;
+  const char* store;
+  Txn(const char* storeName, MDB_env* env, unsigned flags) : store(storeName) {
+    check(mdb_txn_begin(env, nullptr, flags, &txn), store, "begin transaction");
+  }
+  ~Txn() {
+    if (txn) mdb_txn_abort(txn);
+  }
+  Txn(const Txn&) = delete;
+  Txn& operator=(const Txn&) = delete;
+  void commit() {
+    const int rc = mdb_txn_commit(txn);
+    txn = nullptr;
+    check(rc, store, "commit");
+  }
+};
+
+}  // namespace grainmesh::lmdb_records
