@@ -519,9 +519,10 @@ class Report:
             "the commands behind every figure are in those files and in `scripts/bench/bench.py`. The history of "
             "one-off measurements and the variants tried is in [benchmark_log.md](benchmark_log.md).",
             "",
-            "**Machine note:** this VM reports 2 cores but delivers about one core of throughput (two CPU-bound "
-            "processes together take twice as long as one), so wall time is about CPU time and parallel speedup "
-            "cannot show here. The paper's times are from a single-threaded 2.16 GHz Intel Core Duo with 2 GB.",
+            "**Machine note:** this VM reports 2 cores. While these results were taken, other jobs were "
+            "running (the load average before each case is given), and two CPU-bound processes together took "
+            "about twice as long as one: wall time was close to CPU time, so parallel speedup hardly shows. "
+            "The paper's times are from a single-threaded 2.16 GHz Intel Core Duo with 2 GB.",
             "",
             "## Targets of the issues",
             "",
