@@ -298,9 +298,10 @@ def case_peers(b):
     have_vtk = vtk.exists() and subprocess.run(["/usr/bin/python3", "-c", "import vtk, h5py"],
                                                capture_output=True).returncode == 0
     rows = {}
-    for name, shape, extra in (("sphere", "sphere", []), ("sphere_boxes", "sphere-boxes", []),
-                               ("voronoi_100x100x40", "voronoi", ["--size", "100x100x40", "--grains", "375",
-                                                                  "--seed", "5"])):
+    volumes = [("sphere", "sphere", []), ("sphere_boxes", "sphere-boxes", [])]
+    if not b.quick:  # --quick: the figures' volumes only
+        volumes.append(("voronoi_100x100x40", "voronoi", ["--size", "100x100x40", "--grains", "375", "--seed", "5"]))
+    for name, shape, extra in volumes:
         volume = b.work / f"peer-{name}.h5"
         if not volume.exists():
             b.measure(b.gm("-q", "synth", shape, "--no-optical", *extra, "-o", volume), f"synth-peer-{name}")
