@@ -131,10 +131,7 @@ std::vector<uint8_t> encodeBlockChunk(const SurfaceMesh& chunk) {
   append(out, &kChunkMagic, 1);
   append(out, &vertices, 1);
   append(out, &triangles, 1);
-  append(out, chunk.vertexIds.data(), vertices);
-  append(out, reinterpret_cast<const double*>(chunk.vertices.data()), vertices * 3);
-  append(out, reinterpret_cast<const int32_t*>(chunk.triangles.data()), triangles * 3);
-  append(out, reinterpret_cast<const int32_t*>(chunk.triangleLabels.data()), triangles * 2);
+  lmdb_records::appendMeshArrays(out, chunk);
   return out;
 }
 
@@ -145,20 +142,8 @@ SurfaceMesh decodeBlockChunk(std::span<const uint8_t> bytes) {
   const auto triangles = reader.value<uint64_t>();
   if (vertices > bytes.size() || triangles > bytes.size()) throw InputError("block store: corrupt chunk");
   SurfaceMesh chunk;
-  chunk.vertexIds.resize(vertices);
-  chunk.vertices.resize(vertices);
-  chunk.triangles.resize(triangles);
-  chunk.triangleLabels.resize(triangles);
-  reader.read(chunk.vertexIds.data(), vertices);
-  reader.read(reinterpret_cast<double*>(chunk.vertices.data()), vertices * 3);
-  reader.read(reinterpret_cast<int32_t*>(chunk.triangles.data()), triangles * 3);
-  reader.read(reinterpret_cast<int32_t*>(chunk.triangleLabels.data()), triangles * 2);
+  lmdb_records::readMeshArrays(reader, vertices, triangles, chunk, kStoreName);
   if (!reader.atEnd()) throw InputError("block store: trailing bytes in a chunk");
-  for (const auto& triangle : chunk.triangles) {
-    for (int32_t v : triangle) {
-      if (v < 0 || static_cast<uint64_t>(v) >= vertices) throw InputError("block store: vertex index out of range");
-    }
-  }
   return chunk;
 }
 

@@ -53,14 +53,8 @@ std::vector<uint8_t> encodeFacetRecord(const FacetRecord& record) {
   append(out, &triangles, 1);
   const int64_t input = record.inputTriangles;
   append(out, &input, 1);
-  append(out, mesh.vertexIds.data(), vertices);
-  // reinterpret_cast, not data()->data(): the vectors may be empty.
-  append(out, reinterpret_cast<const double*>(mesh.vertices.data()), vertices * 3);
-  if (triangles) {
-    append(out, reinterpret_cast<const int32_t*>(mesh.triangles.data()), triangles * 3);
-    append(out, reinterpret_cast<const int32_t*>(mesh.triangleLabels.data()), triangles * 2);
-    append(out, record.hookFlags.data(), triangles);
-  }
+  lmdb_records::appendMeshArrays(out, mesh);
+  append(out, record.hookFlags.data(), triangles);
   return out;
 }
 
@@ -73,24 +67,10 @@ FacetRecord decodeFacetRecord(std::span<const uint8_t> bytes) {
   FacetRecord record;
   record.inputTriangles = reader.value<int64_t>();
   SurfaceMesh& mesh = record.mesh;
-  mesh.vertexIds.resize(vertices);
-  mesh.vertices.resize(vertices);
-  mesh.triangles.resize(triangles);
-  mesh.triangleLabels.resize(triangles);
+  lmdb_records::readMeshArrays(reader, vertices, triangles, mesh, kStoreName);
   record.hookFlags.resize(triangles);
-  reader.read(mesh.vertexIds.data(), vertices);
-  reader.read(reinterpret_cast<double*>(mesh.vertices.data()), vertices * 3);
-  if (triangles) {
-    reader.read(reinterpret_cast<int32_t*>(mesh.triangles.data()), triangles * 3);
-    reader.read(reinterpret_cast<int32_t*>(mesh.triangleLabels.data()), triangles * 2);
-    reader.read(record.hookFlags.data(), triangles);
-  }
+  reader.read(record.hookFlags.data(), triangles);
   if (!reader.atEnd()) throw InputError("facet store: trailing bytes in a facet record");
-  for (const auto& triangle : mesh.triangles) {
-    for (int32_t v : triangle) {
-      if (v < 0 || static_cast<uint64_t>(v) >= vertices) throw InputError("facet store: vertex index out of range");
-    }
-  }
   return record;
 }
 

@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "grainmesh/errors.hpp"
+#include "grainmesh/mesh/surface_mesh.hpp"
 
 namespace grainmesh::lmdb_records {
 
@@ -63,6 +64,36 @@ class Reader {
   const char* store_;
   size_t offset_ = 0;
 };
+
+// A mesh's arrays in record order: vertex ids, positions (x, y, z float64),
+// triangles (3 int32), labels (2 int32). The counts are written by the caller.
+inline void appendMeshArrays(std::vector<uint8_t>& out, const SurfaceMesh& mesh) {
+  // reinterpret_cast, not data()->data(): the vectors may be empty.
+  append(out, mesh.vertexIds.data(), mesh.vertexIds.size());
+  append(out, reinterpret_cast<const double*>(mesh.vertices.data()), mesh.vertices.size() * 3);
+  append(out, reinterpret_cast<const int32_t*>(mesh.triangles.data()), mesh.triangles.size() * 3);
+  append(out, reinterpret_cast<const int32_t*>(mesh.triangleLabels.data()), mesh.triangleLabels.size() * 2);
+}
+
+// Reads what appendMeshArrays wrote and checks the vertex indices.
+inline void readMeshArrays(Reader& reader, uint64_t vertices, uint64_t triangles, SurfaceMesh& mesh,
+                           const char* store) {
+  mesh.vertexIds.resize(vertices);
+  mesh.vertices.resize(vertices);
+  mesh.triangles.resize(triangles);
+  mesh.triangleLabels.resize(triangles);
+  reader.read(mesh.vertexIds.data(), vertices);
+  reader.read(reinterpret_cast<double*>(mesh.vertices.data()), vertices * 3);
+  reader.read(reinterpret_cast<int32_t*>(mesh.triangles.data()), triangles * 3);
+  reader.read(reinterpret_cast<int32_t*>(mesh.triangleLabels.data()), triangles * 2);
+  for (const auto& triangle : mesh.triangles) {
+    for (int32_t v : triangle) {
+      if (v < 0 || static_cast<uint64_t>(v) >= vertices) {
+        throw InputError(fmt::format("{}: vertex index out of range", store));
+      }
+    }
+  }
+}
 
 // Creates `folder` and opens an LMDB environment there (one process, several
 // named tables, map of `mapSizeBytes`).
