@@ -4,6 +4,8 @@
 #include <unistd.h>
 
 #include <array>
+#include <fstream>
+#include <sstream>
 #include <atomic>
 #include <cstdio>
 
@@ -50,6 +52,18 @@ MemoryVolume synthVolume(SynthShape shape, Dims dims, int64_t grains, uint64_t s
 std::filesystem::path sharedDataFile(const std::string& name) {
   const std::filesystem::path path = std::filesystem::path(GRAINMESH_SHARED_DATA) / name;
   return std::filesystem::exists(path) ? path : std::filesystem::path{};
+}
+
+std::string readBytes(const std::filesystem::path& path) {
+  std::ifstream stream(path, std::ios::binary);
+  std::ostringstream bytes;
+  bytes << stream.rdbuf();
+  return bytes.str();
+}
+
+nlohmann::json readJson(const std::filesystem::path& path) {
+  std::ifstream stream(path);
+  return nlohmann::json::parse(stream);
 }
 
 }  // namespace grainmesh::testing

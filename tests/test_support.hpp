@@ -4,6 +4,8 @@
 #include <filesystem>
 #include <string>
 
+#include <nlohmann/json.hpp>
+
 #include "grainmesh/io/memory_volume.hpp"
 #include "grainmesh/volume/synth.hpp"
 
@@ -35,5 +37,9 @@ MemoryVolume synthVolume(SynthShape shape, Dims dims, int64_t grains = 0, uint64
 
 // ../shared/data/NAME, or empty if the shared folder is absent.
 std::filesystem::path sharedDataFile(const std::string& name);
+
+// A whole file's bytes (for byte-identical output checks) and a JSON file.
+std::string readBytes(const std::filesystem::path& path);
+nlohmann::json readJson(const std::filesystem::path& path);
 
 }  // namespace grainmesh::testing

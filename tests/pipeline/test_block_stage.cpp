@@ -212,17 +212,8 @@ TEST(BlockStage, PlanFitsTheBudgetAndRefusesOneTooSmall) {
 // ---------------------------------------------------------------------------
 // `grainmesh run` on the block path.
 
-std::string readBytes(const fs::path& path) {
-  std::ifstream stream(path, std::ios::binary);
-  std::ostringstream bytes;
-  bytes << stream.rdbuf();
-  return bytes.str();
-}
-
-nlohmann::json readJson(const fs::path& path) {
-  std::ifstream stream(path);
-  return nlohmann::json::parse(stream);
-}
+using testing::readBytes;
+using testing::readJson;
 
 class RunBlocks : public ::testing::Test {
  protected:

@@ -24,17 +24,8 @@ namespace fs = std::filesystem;
 using testing::runCli;
 using testing::ScratchDir;
 
-std::string readBytes(const fs::path& path) {
-  std::ifstream stream(path, std::ios::binary);
-  std::ostringstream bytes;
-  bytes << stream.rdbuf();
-  return bytes.str();
-}
-
-nlohmann::json readJson(const fs::path& path) {
-  std::ifstream stream(path);
-  return nlohmann::json::parse(stream);
-}
+using testing::readBytes;
+using testing::readJson;
 
 class RunCli : public ::testing::Test {
  protected:
