@@ -60,15 +60,7 @@ void TriangleIndex::move(int32_t triangle, const Vec3& oldLo, const Vec3& oldHi,
 }
 
 void TriangleIndex::query(const Vec3& lo, const Vec3& hi, std::vector<int32_t>& out) const {
-  const int64_t x0 = cellCoordinate(lo[0], 0), x1 = cellCoordinate(hi[0], 0);
-  const int64_t y0 = cellCoordinate(lo[1], 1), y1 = cellCoordinate(hi[1], 1);
-  const int64_t z0 = cellCoordinate(lo[2], 2), z1 = cellCoordinate(hi[2], 2);
-  for (int64_t z = z0; z <= z1; ++z)
-    for (int64_t y = y0; y <= y1; ++y)
-      for (int64_t x = x0; x <= x1; ++x) {
-        const auto& list = lists_[cellIndex(x, y, z)];
-        out.insert(out.end(), list.begin(), list.end());
-      }
+  forEach(lo, hi, [&out](int32_t t) { out.push_back(t); });
 }
 
 int64_t TriangleIndex::entryCount() const {
