@@ -12,6 +12,7 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev
   libcli11-dev libtomlplusplus-dev libspdlog-dev libfmt-dev
   libtiff-dev libpng-dev nlohmann-json3-dev liblmdb-dev
+  libopenmpi-dev openmpi-bin
 )
 if [ "${1:-}" = "--bench" ]; then
   packages+=(python3 python3-matplotlib python3-h5py python3-vtk9 libmeshoptimizer-dev gzip)

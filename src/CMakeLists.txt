@@ -19,6 +19,12 @@ target_link_libraries(grainmesh_core
           tomlplusplus::tomlplusplus nlohmann_json::nlohmann_json
           draco::draco PkgConfig::LMDB)
 
+if(GRAINMESH_MPI AND MPI_CXX_FOUND)
+  # Only src/pipeline/cluster.cpp includes <mpi.h>.
+  target_compile_definitions(grainmesh_core PRIVATE GRAINMESH_HAVE_MPI)
+  target_link_libraries(grainmesh_core PRIVATE MPI::MPI_CXX)
+endif()
+
 file(GLOB cli_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*.cpp)
 add_executable(grainmesh ${cli_sources})
 target_include_directories(grainmesh PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})

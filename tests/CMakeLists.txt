@@ -13,3 +13,14 @@ target_compile_definitions(grainmesh_tests PRIVATE
   GRAINMESH_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   GRAINMESH_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data")
 gtest_discover_tests(grainmesh_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+
+# The Slurm scripts for real, on a one-node cluster on this machine (issue 8):
+# installs and starts Slurm as root, runs MPI and job-array jobs, compares the
+# outputs with a single-process run. Skipped (77) without root or with
+# GRAINMESH_SKIP_SLURM_TEST=1; not under the sanitizers (MPI jobs of an ASan binary).
+if(NOT GRAINMESH_SANITIZE)
+  add_test(NAME SlurmLocal.MpiAndJobArrayRunsGiveTheSingleProcessOutputs
+           COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/slurm/test_local.sh --binary $<TARGET_FILE:grainmesh>)
+  set_tests_properties(SlurmLocal.MpiAndJobArrayRunsGiveTheSingleProcessOutputs PROPERTIES
+                       TIMEOUT 1500 SKIP_RETURN_CODE 77)
+endif()

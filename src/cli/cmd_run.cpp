@@ -9,10 +9,14 @@
 #include <atomic>
 #include <csignal>
 #include <filesystem>
+#include <cstdio>
+#include <cstdlib>
 #include <optional>
+#include <tuple>
 
 #include "cli/cli.hpp"
 #include "grainmesh/errors.hpp"
+#include "grainmesh/pipeline/cluster.hpp"
 #include "grainmesh/pipeline/run.hpp"
 #include "grainmesh/util/memory.hpp"
 
@@ -29,9 +33,39 @@ struct RunArguments {
   double maxTime = 0;
   int64_t pauseAfterBatches = -1;
   std::string pauseMarker;
+  int pauseRank = -1;
+  std::string stopAfter;
+  std::string share;  // "I/N"
 };
 
+// "I/N" with 0 <= I < N.
+std::pair<int, int> parseShare(const std::string& text) {
+  int share = -1, shares = 0;
+  char slash = 0, extra = 0;
+  if (std::sscanf(text.c_str(), "%d%c%d%c", &share, &slash, &shares, &extra) != 3 || slash != '/' || shares < 1 ||
+      share < 0 || share >= shares) {
+    throw ConfigError(fmt::format("--share {}: expected I/N with 0 <= I < N (e.g. $SLURM_ARRAY_TASK_ID/"
+                                  "$SLURM_ARRAY_TASK_COUNT)",
+                                  text));
+  }
+  return {share, shares};
+}
+
+int environmentInt(const char* name) {
+  const char* value = std::getenv(name);
+  return value ? std::atoi(value) : 0;
+}
+
 void run(const RunArguments& arguments, GlobalOptions& global) {
+  const Cluster& cluster = Cluster::world();
+  // srun without an MPI plugin starts independent copies that would all
+  // write the same folder.
+  if (!cluster.distributed() && environmentInt("SLURM_STEP_NUM_TASKS") > 1) {
+    throw ConfigError(fmt::format(
+        "this Slurm step has {} tasks but they are not one MPI job{}: launch with `srun --mpi=pmix` (or mpirun) so the "
+        "ranks share the work, or with one task",
+        environmentInt("SLURM_STEP_NUM_TASKS"), clusterSupportBuilt() ? "" : " (this grainmesh has no MPI support)"));
+  }
   ConfigOptions configOptions = arguments.overrides;
   configOptions.file = arguments.config;
   const Config config = resolveConfig(configOptions);
@@ -42,7 +76,8 @@ void run(const RunArguments& arguments, GlobalOptions& global) {
 
   const std::filesystem::path out = config.getString("output.folder");
   std::shared_ptr<spdlog::sinks::basic_file_sink_mt> fileSink;
-  if (config.getBool("log.file") && !out.empty()) {
+  // One log file per run: rank 0 (or the single process) writes it.
+  if (config.getBool("log.file") && !out.empty() && cluster.isCoordinator() && arguments.share.empty()) {
     std::error_code error;
     std::filesystem::create_directories(out, error);
     if (!error) {
@@ -72,10 +107,21 @@ void run(const RunArguments& arguments, GlobalOptions& global) {
   options.stopRequested = &stopRequested;
   options.pauseAfterBatches = arguments.pauseAfterBatches;
   options.pauseMarker = arguments.pauseMarker;
+  options.pauseRank = arguments.pauseRank;
+  options.stopAfter = arguments.stopAfter;
+  if (!arguments.share.empty()) {
+    std::tie(options.share, options.shares) = parseShare(arguments.share);
+    options.resume = true;  // a share never clears the work of the others
+  }
   auto progress = makeProgressSink(global);
   const RunResult result = runPipeline(config, options, *progress);
   std::signal(SIGTERM, SIG_DFL);
   std::signal(SIGINT, SIG_DFL);
+  if (!result.complete) {
+    spdlog::info("stopped after {} in {:.2f} s ({} work unit(s) here); `grainmesh run CONFIG --resume` continues",
+                 result.stoppedAfter, result.seconds, result.unitsRun);
+    return;
+  }
   spdlog::info("run finished in {:.2f} s: {} midpoint -> {} triangles{}; outputs in {}; peak memory {}", result.seconds,
                result.midpointTriangles, result.outputTriangles,
                result.verified ? (result.verifyPassed ? ", verify PASS" : ", verify FAIL") : "",
@@ -96,6 +142,13 @@ void setup(CLI::App& app, GlobalOptions& global) {
                       "Testing: after N facet batches, create --debug-pause-marker and wait (for kill -9)")
       ->group("");
   command->add_option("--debug-pause-marker", arguments->pauseMarker, "Testing: marker file")->group("");
+  command->add_option("--debug-pause-rank", arguments->pauseRank, "Testing: only this MPI rank pauses")->group("");
+  command->add_option("--stop-after", arguments->stopAfter,
+                      "Stop after this stage, its work recorded: volume or facets (--resume continues)")
+      ->check(CLI::IsMember({"volume", "facets"}));
+  command->add_option("--share", arguments->share,
+                      "Job arrays: run share I of N of the facet units (I/N) after a --stop-after volume run, then "
+                      "stop; a final --resume run glues them");
   command->callback([arguments, &global] { run(*arguments, global); });
 }
 

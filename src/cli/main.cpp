@@ -9,6 +9,7 @@
 
 #include "cli/cli.hpp"
 #include "grainmesh/errors.hpp"
+#include "grainmesh/pipeline/cluster.hpp"
 
 namespace grainmesh::cli {
 
@@ -48,20 +49,31 @@ int main(int argc, char** argv) {
   std::sort(registry.begin(), registry.end(), [](const auto& a, const auto& b) { return a.order < b.order; });
   for (auto& entry : registry) entry.setup(app, options);
 
+  // One rank of an MPI job ends the whole job on an error: the others would
+  // wait for it forever. abortCluster returns for a single process.
+  auto fail = [](int code) {
+    abortCluster(code);
+    return code;
+  };
   try {
+    const Cluster& cluster = initialiseCluster(argc, argv);
+    if (cluster.distributed()) {
+      logger->set_pattern(fmt::format("%^[%L]%$ rank {}: %v", cluster.rank()));
+    }
     app.parse(argc, argv);
   } catch (const CLI::ParseError& error) {
     const int code = app.exit(error);
-    return code == 0 ? 0 : static_cast<int>(ExitCode::kUsage);
+    return code == 0 ? 0 : fail(static_cast<int>(ExitCode::kUsage));
   } catch (const Error& error) {
     spdlog::error("{}", error.what());
-    return static_cast<int>(error.exitCode());
+    return fail(static_cast<int>(error.exitCode()));
   } catch (const std::bad_alloc&) {
     spdlog::error("out of memory (raise resources.memory_limit or free memory)");
-    return static_cast<int>(ExitCode::kResources);
+    return fail(static_cast<int>(ExitCode::kResources));
   } catch (const std::exception& error) {
     spdlog::error("internal error: {}", error.what());
-    return static_cast<int>(ExitCode::kInternal);
+    return fail(static_cast<int>(ExitCode::kInternal));
   }
+  finaliseCluster();
   return options.exitCode;
 }

@@ -80,6 +80,21 @@ struct Unit {
   PottsGapResult potts;
 };
 
+// Fills the unknown slices of a gap whose known slices are in place.
+PottsGapResult solveGap(Gap& gap, const InterpolateOptions& options) {
+  switch (options.method) {
+    case InterpolationMethod::kPotts:
+      return solvePottsGap(gap, options);
+    case InterpolationMethod::kNearest:
+      solveNearestGap(gap);
+      break;
+    case InterpolationMethod::kDistance:
+      solveDistanceGap(gap, options.distanceMargin);
+      break;
+  }
+  return {};
+}
+
 std::string sliceRange(int64_t first, int64_t last) {
   return first == last ? std::to_string(first) : fmt::format("{}-{}", first, last);
 }
@@ -279,17 +294,8 @@ InterpolateResult interpolate(VolumeReader& sparse, VolumeWriter& out, const Int
               tbb::filter_mode::parallel,
               [&](std::shared_ptr<Unit> unit) {
                 if (!unit->isGap) return unit;
-                switch (options.method) {
-                  case InterpolationMethod::kPotts:
-                    unit->potts = solvePottsGap(unit->gap, options);
-                    break;
-                  case InterpolationMethod::kNearest:
-                    solveNearestGap(unit->gap);
-                    break;
-                  case InterpolationMethod::kDistance:
-                    solveDistanceGap(unit->gap, options.distanceMargin);
-                    break;
-                }
+                if (options.solvedElsewhere && options.solvedElsewhere(unit->gap, unit->potts)) return unit;
+                unit->potts = solveGap(unit->gap, options);
                 return unit;
               }) &
           tbb::make_filter<std::shared_ptr<Unit>, void>(
@@ -350,6 +356,41 @@ InterpolateResult interpolate(VolumeReader& sparse, VolumeWriter& out, const Int
                  options.quenchThreshold, options.maxQuenchSweeps);
   }
   return result;
+}
+
+std::vector<GapUnit> interpolationGaps(const VolumeHeader& sparse) {
+  std::vector<GapUnit> gaps;
+  const std::vector<int32_t>& known = sparse.knownSlices;
+  for (size_t i = 0; i + 1 < known.size(); ++i) {
+    if (known[i + 1] - known[i] < 2) continue;
+    GapUnit unit;
+    unit.lowerSlice = known[i];
+    unit.upperSlice = known[i + 1];
+    unit.cost = double(known[i + 1] - known[i] - 1) * double(sparse.dims.sliceVoxels());
+    gaps.push_back(unit);
+  }
+  return gaps;
+}
+
+SolvedGap solveInterpolationGap(VolumeReader& sparse, const GapUnit& unit, const InterpolateOptions& options) {
+  validateInterpolateOptions(options);
+  const VolumeHeader& header = sparse.header();
+  const bool hasGrey = header.hasOptical;
+  if (options.method == InterpolationMethod::kPotts) resolveOpticalMode(options.optical, hasGrey);
+  const int64_t n = header.dims.sliceVoxels();
+  SolvedGap solved;
+  Gap& gap = solved.gap;
+  gap = makeGap(header.dims.nx, header.dims.ny, unit.lowerSlice, unit.upperSlice, hasGrey, header.spacing);
+  sparse.readLabels(unit.lowerSlice, std::span<int32_t>(gap.slice(0), static_cast<size_t>(n)));
+  sparse.readLabels(unit.upperSlice, std::span<int32_t>(gap.slice(gap.depth() - 1), static_cast<size_t>(n)));
+  for (int64_t z = unit.lowerSlice; z <= unit.upperSlice && hasGrey; ++z) {
+    sparse.readOptical(z, std::span<float>(gap.grey.data() + (z - unit.lowerSlice) * n, static_cast<size_t>(n)));
+  }
+  struct ScratchGuard {
+    ~ScratchGuard() { clearPottsScratch(); }
+  } scratchGuard;
+  solved.potts = solveGap(gap, options);
+  return solved;
 }
 
 }  // namespace grainmesh

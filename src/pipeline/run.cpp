@@ -9,6 +9,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
+#include <optional>
 #include <thread>
 
 #include "grainmesh/errors.hpp"
@@ -19,9 +20,11 @@
 #include "grainmesh/io/ply_mesh.hpp"
 #include "grainmesh/io/volume_io.hpp"
 #include "grainmesh/pipeline/block_stage.hpp"
+#include "grainmesh/pipeline/cluster.hpp"
 #include "grainmesh/pipeline/facet_stage.hpp"
 #include "grainmesh/pipeline/input.hpp"
 #include "grainmesh/pipeline/stage_options.hpp"
+#include "grainmesh/pipeline/work_units.hpp"
 #include "grainmesh/simplify/collision.hpp"
 #include "grainmesh/util/atomic_file.hpp"
 #include "grainmesh/util/memory.hpp"
@@ -201,31 +204,53 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
   if (config.getString("input.path").empty()) throw ConfigError("input.path is empty; expected the label volume");
   const fs::path work = out / "work";
   result.outputFolder = out;
+  const Cluster& cluster = Cluster::world();
+  const bool coordinator = cluster.isCoordinator();
+  const bool shareRun = options.shares > 0;
+  if (shareRun && cluster.distributed()) {
+    throw ConfigError("--share is for the tasks of a job array, each one process; under MPI the ranks share the "
+                      "work by themselves");
+  }
+  if (!options.stopAfter.empty() && options.stopAfter != "volume" && options.stopAfter != "facets") {
+    throw ConfigError(fmt::format("--stop-after {}: expected volume or facets", options.stopAfter));
+  }
   std::error_code error;
-  fs::create_directories(out, error);
-  if (error) throw ResourceError(fmt::format("cannot create output folder {}: {}", out.string(), error.message()));
-
   const std::string fingerprint = configFingerprint(config);
   Manifest manifest(work / "manifest.json", fingerprint);
-  if (options.resume && manifest.exists()) {
-    manifest.load();
-    if (manifest.fingerprint() != fingerprint) {
-      throw ConfigError(fmt::format("{}: the work folder was made with another configuration (fingerprint {} vs {}); "
-                                    "run without --resume to start over",
-                                    work.string(), manifest.fingerprint(), fingerprint));
+  // Rank 0 alone prepares the work folder; the others wait for it.
+  if (coordinator) {
+    fs::create_directories(out, error);
+    if (error) throw ResourceError(fmt::format("cannot create output folder {}: {}", out.string(), error.message()));
+    if (shareRun && !manifest.exists()) {
+      throw ConfigError(fmt::format("--share: {} has no manifest; run `grainmesh run CONFIG --stop-after volume` first",
+                                    work.string()));
     }
-    spdlog::info("resuming: {} unit(s) done in {}", manifest.units().size(), work.string());
-  } else {
-    fs::remove_all(work, error);
-    if (error) throw ResourceError(fmt::format("cannot clear {}: {}", work.string(), error.message()));
+    if ((options.resume || shareRun) && manifest.exists()) {
+      manifest.load();
+      if (manifest.fingerprint() != fingerprint) {
+        throw ConfigError(fmt::format("{}: the work folder was made with another configuration (fingerprint {} vs {}); "
+                                      "run without --resume to start over",
+                                      work.string(), manifest.fingerprint(), fingerprint));
+      }
+      spdlog::info("resuming: {} unit(s) done in {}", manifest.units().size(), work.string());
+    } else {
+      fs::remove_all(work, error);
+      if (error) throw ResourceError(fmt::format("cannot clear {}: {}", work.string(), error.message()));
+    }
+    fs::create_directories(work, error);
+    if (error) throw ResourceError(fmt::format("cannot create {}: {}", work.string(), error.message()));
   }
-  fs::create_directories(work, error);
-  if (error) throw ResourceError(fmt::format("cannot create {}: {}", work.string(), error.message()));
+  cluster.barrier();
+  // The manifest's state as rank 0 saw it, for every rank.
+  auto doneEverywhere = [&](const std::string& unit) {
+    return cluster.broadcast(coordinator && manifest.done(unit) ? "1" : "0") == "1";
+  };
   const int64_t memoryLimit = memoryLimitBytes(config);
 
   auto checkpoint = [&, batches = int64_t{0}]() mutable {
     ++batches;
-    if (options.pauseAfterBatches >= 0 && batches == options.pauseAfterBatches) {
+    const bool pauseHere = options.pauseRank < 0 || options.pauseRank == cluster.rank();
+    if (options.pauseAfterBatches >= 0 && batches == options.pauseAfterBatches && pauseHere) {
       std::ofstream(options.pauseMarker) << getpid() << '\n';
       for (;;) std::this_thread::sleep_for(std::chrono::seconds(1));
     }
@@ -248,17 +273,40 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
   // 1. The full label volume: interpolated when slices are missing.
   const fs::path volumePath = work / "volume.h5";
   bool interpolated = false;
+  const bool volumeDone = doneEverywhere("volume");
+  if (shareRun && !volumeDone) {
+    throw ConfigError(fmt::format("--share: the volume stage is not done in {}; run `grainmesh run CONFIG "
+                                  "--stop-after volume` first",
+                                  work.string()));
+  }
   {
     auto stageStart = Clock::now();
     auto input = openInput(config);
     const VolumeHeader& header = input->header();
     interpolated = !header.fullySegmented();
-    if (!manifest.done("volume")) {
+    if (!volumeDone) {
       json details = {{"input", input->source()},
                       {"dims", {header.dims.nx, header.dims.ny, header.dims.nz}},
                       {"known_slices", header.knownSlices.size()}};
-      if (interpolated) {
-        const InterpolateOptions interpolateOptions = interpolateOptionsFromConfig(config);
+      const std::vector<GapUnit> gaps = interpolated ? interpolationGaps(header) : std::vector<GapUnit>{};
+      if (interpolated && cluster.distributed()) {
+        // The gaps over the ranks, each into its unit file; rank 0 then
+        // writes the volume from them below.
+        InterpolateOptions unitOptions = interpolateOptionsFromConfig(config);
+        const UnitRunStats units = runGapUnits(cluster, *input, work, gaps, unitOptions, [&] { checkpoint(); });
+        result.unitsRun += units.here.unitsHere;
+        details["gap_units"] = {{"units", units.units}, {"rank0_units", units.here.unitsHere}};
+      }
+      if (coordinator && interpolated) {
+        InterpolateOptions interpolateOptions = interpolateOptionsFromConfig(config);
+        // Gaps solved by the ranks of a distributed run (this one or an
+        // earlier, interrupted one) are read, the rest solved here.
+        interpolateOptions.solvedElsewhere = [&](Gap& gap, PottsGapResult& potts) {
+          const fs::path unitFile = gapUnitPath(work, GapUnit{gap.lowerSlice, gap.upperSlice, 0});
+          if (!fs::exists(unitFile)) return false;
+          readGapUnit(unitFile, gap, potts);
+          return true;
+        };
         auto writer = openVolumeWriter(volumePath, interpolatedHeader(header));
         const InterpolateResult interpolation = interpolate(*input, *writer, interpolateOptions, progress);
         writer->commit();
@@ -268,17 +316,27 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
         details["updates_per_second"] = interpolation.updatesPerSecond;
         spdlog::info("interpolated {} unknown voxels of {} in {:.2f} s", interpolation.unknownVoxels, input->source(),
                      since(stageStart));
-      } else {
+      } else if (coordinator) {
         auto writer = openVolumeWriter(volumePath, header);
         copyVolume(*input, *writer);
         writer->commit();
       }
-      stageReport(interpolated ? "interpolate" : "ingest", since(stageStart), details);
-      manifest.markDone("volume", details);
+      if (coordinator) {
+        stageReport(interpolated ? "interpolate" : "ingest", since(stageStart), details);
+        manifest.markDone("volume", details);
+        for (const GapUnit& gap : gaps) fs::remove(gapUnitPath(work, gap), error);
+      }
       checkpoint();
-    } else {
+    } else if (coordinator) {
       report["stages"][interpolated ? "interpolate" : "ingest"] = manifest.units()["volume"];
     }
+  }
+  cluster.barrier();  // the volume is written
+  if (options.stopAfter == "volume") {
+    result.complete = false;
+    result.stoppedAfter = "volume";
+    result.seconds = since(start);
+    return result;
   }
   auto volume = openVolumeReader(volumePath);
   const VolumeHeader& header = volume->header();
@@ -326,39 +384,115 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
   // 3. Per-facet extraction and simplification into the store.
   SimplifyOptions simplifyOptions = simplifyOptionsFromConfig(config);
   const fs::path facetData = work / "facets.lmdb" / "data.mdb";
+  FacetStageOptions facetOptions;
+  facetOptions.chunkLayers = chunkLayers;
+  facetOptions.simplify = simplify && config.getBool("simplify.per_facet");
+  facetOptions.simplifyOptions = simplifyOptions;
+  // One count of unit boundaries; LMDB leaves the store's pages mapped
+  // (resident) as it writes: drop them after every batch.
+  facetOptions.checkpoint = [&] {
+    releaseFileMappings(facetData);
+    checkpoint();
+  };
+  auto facetDetails = [&](const FacetStageStats& facetStats) {
+    return json{{"facets", facetStats.facets},
+                {"facets_from_store", facetStats.facetsFromStore},
+                {"batches", facetStats.batches},
+                {"midpoint_triangles", facetStats.midpointTriangles},
+                {"hook_triangles", facetStats.hookTriangles},
+                {"output_triangles", facetStats.outputTriangles},
+                {"collapses", facetStats.collapses},
+                {"max_open_triangles", facetStats.maxOpenTriangles},
+                {"max_window_slices", facetStats.maxWindowSlices},
+                {"extract_seconds", facetStats.extractSeconds},
+                {"simplify_seconds", facetStats.simplifySeconds},
+                {"store_seconds", facetStats.storeSeconds},
+                {"store_bytes", directoryBytes(work / "facets.lmdb")}};
+  };
+  const bool facetsDone = doneEverywhere("facets");
+  if (shareRun && facetsDone) {
+    throw ConfigError(fmt::format("--share: the facet stage of {} is done already; run without --share to finish",
+                                  work.string()));
+  }
   {
-    FacetStore store(work / "facets.lmdb");
+    // Rank 0 alone writes the store (LMDB wants one writer, on a local disk).
+    std::optional<FacetStore> openedStore;
+    if (coordinator && !shareRun) openedStore.emplace(work / "facets.lmdb");
+    if (!facetsDone && (shareRun || cluster.distributed())) {
+      const auto unitsStart = Clock::now();
+      const std::vector<FacetUnit> units = facetUnits(index, header, chunkLayers);
+      std::vector<int64_t> pending;
+      if (shareRun) {
+        std::vector<double> costs;
+        for (const FacetUnit& unit : units) costs.push_back(unit.cost);
+        for (int64_t u : shareOfUnits(costs, options.share, options.shares)) {
+          if (!fs::exists(facetUnitPath(work, units[u].chunk))) pending.push_back(u);
+        }
+      } else if (coordinator) {
+        for (size_t u = 0; u < units.size(); ++u) {
+          if (fs::exists(facetUnitPath(work, units[u].chunk))) continue;
+          const bool stored = std::all_of(units[u].facets.begin(), units[u].facets.end(),
+                                          [&](int64_t f) { return openedStore->contains(f); });
+          if (!stored) pending.push_back(static_cast<int64_t>(u));
+        }
+      }
+      const UnitRunStats ran = runFacetUnits(cluster, *volume, index, units, pending, work, facetOptions,
+                                             [&] { checkpoint(); });
+      result.unitsRun += ran.here.unitsHere;
+      if (!coordinator || shareRun) {
+        spdlog::info("rank {}: {} facet unit(s) in {:.2f} s (busy {:.2f} s)", cluster.rank(), ran.here.unitsHere,
+                     since(unitsStart), ran.here.busySeconds);
+        result.complete = false;
+        result.stoppedAfter = shareRun ? "facets (share)" : "facets (worker rank)";
+        result.seconds = since(start);
+        return result;
+      }
+      const FacetImportStats imported = importFacetUnits(work, units, *openedStore);
+      releaseFileMappings(facetData);
+      FacetStageStats facetStats = imported.facets;
+      facetStats.facets = static_cast<int64_t>(index.entries.size());
+      facetStats.seconds = since(unitsStart);
+      json details = facetDetails(facetStats);
+      details["ranks"] = cluster.size();
+      details["units"] = units.size();
+      details["units_run"] = ran.units;
+      details["unit_seconds"] = imported.unitSeconds;
+      details["unit_ranks"] = imported.unitRanks;
+      spdlog::info("facets: {} units over {} ranks, {} midpoint -> {} triangles in {:.2f} s", ran.units,
+                   cluster.size(), facetStats.midpointTriangles, facetStats.outputTriangles, facetStats.seconds);
+      stageReport("facets", facetStats.seconds, details);
+      manifest.markDone("facets", details);
+    }
+    if (!coordinator) {  // the facet stage was done before: the rest is rank 0's
+      result.complete = false;
+      result.stoppedAfter = "facets (worker rank)";
+      result.seconds = since(start);
+      return result;
+    }
+    FacetStore& store = *openedStore;
     if (!manifest.done("facets")) {
-      FacetStageOptions facetOptions;
-      facetOptions.chunkLayers = chunkLayers;
-      facetOptions.simplify = simplify && config.getBool("simplify.per_facet");
-      facetOptions.simplifyOptions = simplifyOptions;
-      // One count of unit boundaries; LMDB leaves the store's pages mapped
-      // (resident) as it writes: drop them after every batch.
-      facetOptions.checkpoint = [&] {
-        releaseFileMappings(facetData);
-        checkpoint();
-      };
-      const FacetStageStats facetStats = runFacetStage(*volume, index, store, facetOptions, progress);
-      json details = {{"facets", facetStats.facets},
-                      {"facets_from_store", facetStats.facetsFromStore},
-                      {"batches", facetStats.batches},
-                      {"midpoint_triangles", facetStats.midpointTriangles},
-                      {"hook_triangles", facetStats.hookTriangles},
-                      {"output_triangles", facetStats.outputTriangles},
-                      {"collapses", facetStats.collapses},
-                      {"max_open_triangles", facetStats.maxOpenTriangles},
-                      {"max_window_slices", facetStats.maxWindowSlices},
-                      {"extract_seconds", facetStats.extractSeconds},
-                      {"simplify_seconds", facetStats.simplifySeconds},
-                      {"store_seconds", facetStats.storeSeconds},
-                      {"store_bytes", directoryBytes(work / "facets.lmdb")}};
+      // Units left by a distributed run or a job array's shares first.
+      FacetImportStats imported;
+      if (fs::exists(work / "units")) imported = importFacetUnits(work, facetUnits(index, header, chunkLayers), store);
+      FacetStageStats facetStats = runFacetStage(*volume, index, store, facetOptions, progress);
+      facetStats.midpointTriangles += imported.facets.midpointTriangles;
+      facetStats.outputTriangles += imported.facets.outputTriangles;
+      facetStats.hookTriangles += imported.facets.hookTriangles;
+      facetStats.collapses += imported.facets.collapses;
+      json details = facetDetails(facetStats);
+      details["units_imported"] = imported.units;
       spdlog::info("facets: {} midpoint -> {} triangles ({} hooks) in {} batches, {:.2f} s", facetStats.midpointTriangles,
                    facetStats.outputTriangles, facetStats.hookTriangles, facetStats.batches, facetStats.seconds);
       stageReport("facets", facetStats.seconds, details);
       manifest.markDone("facets", details);
     } else {
       report["stages"]["facets"] = manifest.units()["facets"];
+    }
+    if (options.stopAfter == "facets") {
+      result.complete = false;
+      result.stoppedAfter = "facets";
+      result.seconds = since(start);
+      return result;
     }
 
     result.midpointTriangles = report["stages"]["facets"].value("midpoint_triangles", int64_t{0});

@@ -175,6 +175,55 @@ TEST(Interpolate, DeterministicForThreadsTilesAndGapsInFlight) {
   for (const auto& result : results) EXPECT_EQ(result, results.front());
 }
 
+// Distributed runs solve gaps one by one elsewhere (issue 8): the same labels
+// and statistics as interpolate() itself, and interpolate() takes them back.
+TEST(Interpolate, GapsSolvedAloneMatchTheWholeRunAndAreTakenBack) {
+  testing::SynthCase synth = makeVoronoiCase({40, 36, 16});
+  InterpolateOptions options;
+  options.sweeps = 2;
+  InterpolateResult whole;
+  MemoryVolume reference = runInterpolation(synth.sparse, options, &whole);
+  const std::vector<GapUnit> gaps = interpolationGaps(synth.sparse.header());
+  ASSERT_EQ(gaps.size(), 3u);  // known slices 0, 5, 10, 15
+  EXPECT_EQ(gaps[1].lowerSlice, 5);
+  EXPECT_EQ(gaps[1].upperSlice, 10);
+  EXPECT_DOUBLE_EQ(gaps[1].cost, 4.0 * 40 * 36);
+  std::vector<SolvedGap> solved;
+  const int64_t n = synth.sparse.header().dims.sliceVoxels();
+  std::vector<int32_t> expected(static_cast<size_t>(n));
+  for (const GapUnit& gap : gaps) {
+    solved.push_back(solveInterpolationGap(synth.sparse, gap, options));
+    for (int64_t z = gap.lowerSlice + 1; z < gap.upperSlice; ++z) {
+      reference.readLabels(z, expected);
+      const int32_t* labels = solved.back().gap.slice(z - gap.lowerSlice);
+      EXPECT_TRUE(std::equal(expected.begin(), expected.end(), labels)) << "slice " << z;
+    }
+  }
+  ASSERT_EQ(whole.gaps.size(), gaps.size());
+  for (size_t g = 0; g < gaps.size(); ++g) {
+    EXPECT_EQ(solved[g].potts.gap.quenchSweeps, whole.gaps[g].quenchSweeps);
+    EXPECT_EQ(solved[g].potts.gap.constantSweeps, 2);
+  }
+  // Taken back: no gap is solved again, the output and the totals agree.
+  int solvedHere = 0;
+  options.solvedElsewhere = [&](Gap& gap, PottsGapResult& potts) {
+    for (const SolvedGap& done : solved) {
+      if (done.gap.lowerSlice != gap.lowerSlice) continue;
+      std::copy(done.gap.labels.begin(), done.gap.labels.end(), gap.labels.begin());
+      potts = done.potts;
+      return true;
+    }
+    ++solvedHere;
+    return false;
+  };
+  InterpolateResult gathered;
+  MemoryVolume out = runInterpolation(synth.sparse, options, &gathered);
+  EXPECT_EQ(solvedHere, 0);
+  EXPECT_EQ(out.labels(), reference.labels());
+  EXPECT_EQ(gathered.voxelUpdates, whole.voxelUpdates);
+  EXPECT_EQ(gathered.maxQuenchSweeps, whole.maxQuenchSweeps);
+}
+
 // The quality ladder on grains like the benchmark's: nearest < shape-based
 // distance <= Potts without grey < Potts with grey.
 TEST(Interpolate, AccuracyOnVoronoiGrains) {

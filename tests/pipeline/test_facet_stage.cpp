@@ -11,6 +11,7 @@
 #include "grainmesh/verify/verify_mesh.hpp"
 #include "grainmesh/volume/synth.hpp"
 #include "grainmesh/errors.hpp"
+#include "grainmesh/pipeline/facet_store.hpp"
 #include "test_support.hpp"
 
 namespace grainmesh {
@@ -130,6 +131,41 @@ TEST(FacetStage, StoredFacetsAreSkippedOnAResumedRun) {
   EXPECT_EQ(store.size(), static_cast<int64_t>(index.entries.size()));
   const SurfaceMesh glued = glueFacets(store);
   EXPECT_EQ(triangleKeys(glued), triangleKeys(extractMidpointSurface(volume).mesh));
+}
+
+// Distributed runs compute the sweep's batches as units (issue 8): the
+// units cover every facet once, and each gives the sweep's records byte for
+// byte (same triangle order, same window, same simplification).
+TEST(FacetStage, UnitsComputedAloneGiveTheSweepsRecordsByteForByte) {
+  MemoryVolume volume = voronoi({22, 20, 14}, 12, 6);
+  const FacetIndex index = buildFacetIndex(volume);
+  testing::ScratchDir scratch;
+  FacetStore store(scratch / "store");
+  FacetStageOptions options;
+  options.chunkLayers = 3;
+  runFacetStage(volume, index, store, options);
+  const std::vector<FacetUnit> units = facetUnits(index, volume.header(), options.chunkLayers);
+  ASSERT_GE(units.size(), 4u);
+  std::vector<int> covered(index.entries.size(), 0);
+  int64_t collapses = 0;
+  for (const FacetUnit& unit : units) {
+    EXPECT_GT(unit.cost, 0.0);
+    for (int64_t f : unit.facets) {
+      ++covered[static_cast<size_t>(f)];
+      EXPECT_EQ(index.entries[f].lastLayer() / options.chunkLayers, unit.chunk);
+    }
+    const FacetUnitResult result = computeFacetUnit(volume, index, unit, options);
+    ASSERT_EQ(result.records.size(), unit.facets.size());
+    collapses += result.collapses;
+    for (const auto& [facetId, record] : result.records) {
+      const std::optional<FacetRecord> swept = store.get(facetId);
+      ASSERT_TRUE(swept.has_value());
+      EXPECT_EQ(encodeFacetRecord(record), encodeFacetRecord(*swept)) << "facet " << facetId;
+    }
+  }
+  EXPECT_EQ(covered, std::vector<int>(index.entries.size(), 1));
+  EXPECT_GT(collapses, 0);
+  EXPECT_THROW(facetUnits(index, volume.header(), 0), ConfigError);
 }
 
 }  // namespace

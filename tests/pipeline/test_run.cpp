@@ -15,6 +15,8 @@
 #include "grainmesh/io/draco_mesh.hpp"
 #include "grainmesh/io/dream3d_mesh.hpp"
 #include "grainmesh/io/ply_mesh.hpp"
+#include "grainmesh/io/volume_io.hpp"
+#include "grainmesh/pipeline/cluster.hpp"
 #include "test_support.hpp"
 
 namespace grainmesh {
@@ -113,6 +115,115 @@ TEST_F(RunCli, KillNineInTheFacetStageThenResumeGivesIdenticalOutputs) {
   }
   EXPECT_EQ(readDream3dSurfaceMesh(scratch / "crashed" / "surface.dream3d").triangles,
             readDream3dSurfaceMesh(scratch / "reference" / "surface.dream3d").triangles);
+}
+
+// The mesh outputs of two runs are the same bytes; the interpolated volumes
+// hold the same labels (HDF5 files carry object times, so not their bytes).
+void expectSameOutputs(const fs::path& out, const fs::path& reference) {
+  for (const char* file : {"surface.ply", "surface.drc"}) {
+    EXPECT_EQ(readBytes(out / file), readBytes(reference / file)) << file;
+  }
+  EXPECT_EQ(readDream3dSurfaceMesh(out / "surface.dream3d").triangles,
+            readDream3dSurfaceMesh(reference / "surface.dream3d").triangles);
+  auto volume = openVolumeReader(out / "interpolated.h5");
+  auto expected = openVolumeReader(reference / "interpolated.h5");
+  ASSERT_EQ(volume->header().dims.nz, expected->header().dims.nz);
+  std::vector<int32_t> labels(static_cast<size_t>(volume->header().dims.sliceVoxels())), wanted(labels.size());
+  for (int64_t z = 0; z < volume->header().dims.nz; ++z) {
+    volume->readLabels(z, labels);
+    expected->readLabels(z, wanted);
+    EXPECT_EQ(labels, wanted) << "slice " << z;
+  }
+}
+
+TEST_F(RunCli, JobArraySharesThenResumeGiveTheSingleProcessOutputs) {
+  ASSERT_EQ(runCli("-q run " + config("reference").string()).exitCode, 0);
+  const fs::path path = config("array");
+  const auto early = runCli("run " + path.string() + " --share 0/2");
+  EXPECT_EQ(early.exitCode, 2) << early.output;  // the volume stage must come first
+  EXPECT_NE(early.output.find("--stop-after volume"), std::string::npos) << early.output;
+  const auto volume = runCli("run " + path.string() + " --stop-after volume");
+  ASSERT_EQ(volume.exitCode, 0) << volume.output;
+  EXPECT_FALSE(fs::exists(scratch / "array" / "surface.ply"));
+  for (const char* share : {"0/2", "1/2"}) {
+    const auto ran = runCli("run " + path.string() + " --share " + share);
+    ASSERT_EQ(ran.exitCode, 0) << ran.output;
+  }
+  int unitFiles = 0;
+  for (const auto& entry : fs::directory_iterator(scratch / "array" / "work" / "units")) {
+    unitFiles += entry.path().filename().string().starts_with("facets-");
+  }
+  EXPECT_GE(unitFiles, 3);
+  EXPECT_EQ(runCli("run " + path.string() + " --share 2/2").exitCode, 2);
+  const auto glued = runCli("run " + path.string() + " --resume");
+  ASSERT_EQ(glued.exitCode, 0) << glued.output;
+  const nlohmann::json report = readJson(scratch / "array" / "report.json");
+  EXPECT_EQ(report["stages"]["facets"]["units_imported"].get<int>(), unitFiles);
+  EXPECT_EQ(report["stages"]["facets"]["batches"].get<int>(), 0);  // nothing left for the sweep
+  expectSameOutputs(scratch / "array", scratch / "reference");
+}
+
+// mpirun as the CI machine has it (root, 2 cores, 3 ranks).
+std::string mpirun(int ranks) {
+  return "mpirun --allow-run-as-root --oversubscribe -np " + std::to_string(ranks);
+}
+
+bool mpiAvailable() { return clusterSupportBuilt() && std::system("command -v mpirun >/dev/null 2>&1") == 0; }
+
+TEST_F(RunCli, MpiThreeRanksGiveTheSingleProcessOutputs) {
+  if (!mpiAvailable()) GTEST_SKIP() << "built without MPI or no mpirun";
+  ASSERT_EQ(runCli("-q run " + config("reference").string()).exitCode, 0);
+  const auto ranks = runCli("-q --no-progress run " + config("mpi").string(), mpirun(3));
+  ASSERT_EQ(ranks.exitCode, 0) << ranks.output;
+  const nlohmann::json report = readJson(scratch / "mpi" / "report.json");
+  const nlohmann::json& facets = report["stages"]["facets"];
+  EXPECT_EQ(facets["ranks"].get<int>(), 3);
+  EXPECT_EQ(facets["units_run"].get<int>(), facets["units"].get<int>());
+  const std::vector<int> unitRanks = facets["unit_ranks"];
+  EXPECT_GE(std::set<int>(unitRanks.begin(), unitRanks.end()).size(), 2u) << facets.dump();
+  EXPECT_TRUE(report["stages"]["verify"]["passed"].get<bool>());
+  EXPECT_FALSE(fs::exists(scratch / "mpi" / "work" / "units" / "facets-0.bin"));  // imported, removed
+  expectSameOutputs(scratch / "mpi", scratch / "reference");
+}
+
+TEST_F(RunCli, MpiRankKilledMidRunThenResumeGivesTheSingleProcessOutputs) {
+  if (!mpiAvailable()) GTEST_SKIP() << "built without MPI or no mpirun";
+  ASSERT_EQ(runCli("-q run " + config("reference").string() + " --set simplify.chunk_layers=1").exitCode, 0);
+  const fs::path crashed = config("killed");
+  const fs::path marker = scratch / "paused", finished = scratch / "mpirun.rc";
+  // Rank 1 pauses after three unit boundaries and writes its pid; kill -9
+  // it: mpirun then ends the job.
+  const std::string background = "(" + mpirun(3) + " " + GRAINMESH_CLI + " -q --no-progress run " + crashed.string() +
+                                 " --set simplify.chunk_layers=1 --debug-pause-after-batches 3 --debug-pause-rank 1"
+                                 " --debug-pause-marker " +
+                                 marker.string() + " >/dev/null 2>&1; echo $? > " + finished.string() + ") &";
+  ASSERT_EQ(std::system(background.c_str()), 0);
+  for (int i = 0; i < 900 && !fs::exists(marker); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  ASSERT_TRUE(fs::exists(marker));
+  // The other ranks go on with the facet units meanwhile (rank 0 then waits
+  // for rank 1): kill once some are finished.
+  auto facetUnitFiles = [&] {
+    int files = 0;
+    std::error_code error;
+    for (const auto& entry : fs::directory_iterator(scratch / "killed" / "work" / "units", error)) {
+      files += entry.path().filename().string().starts_with("facets-");
+    }
+    return files;
+  };
+  for (int i = 0; i < 600 && facetUnitFiles() < 2; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  ASSERT_GE(facetUnitFiles(), 2);
+  ASSERT_EQ(std::system(("kill -9 $(cat " + marker.string() + ")").c_str()), 0);
+  for (int i = 0; i < 600 && !fs::exists(finished); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  ASSERT_TRUE(fs::exists(finished));
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  EXPECT_NE(readBytes(finished), "0\n");  // the job failed
+  EXPECT_FALSE(fs::exists(scratch / "killed" / "surface.ply"));
+  const auto resumed =
+      runCli("-q --no-progress run " + crashed.string() + " --set simplify.chunk_layers=1 --resume", mpirun(3));
+  ASSERT_EQ(resumed.exitCode, 0) << resumed.output;
+  const nlohmann::json facets = readJson(scratch / "killed" / "report.json")["stages"]["facets"];
+  EXPECT_LT(facets["units_run"].get<int>(), facets["units"].get<int>()) << facets.dump();  // finished units kept
+  expectSameOutputs(scratch / "killed", scratch / "reference");
 }
 
 TEST_F(RunCli, MaxTimeInterruptsWithExitFiveAndResumeFinishes) {

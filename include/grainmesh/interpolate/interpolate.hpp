@@ -5,10 +5,12 @@
 // stream through a bounded pipeline, so memory does not grow with stack height.
 #include <array>
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <string_view>
 #include <vector>
 
+#include "grainmesh/interpolate/gap.hpp"
 #include "grainmesh/io/volume_io.hpp"
 #include "grainmesh/util/progress.hpp"
 
@@ -46,6 +48,8 @@ enum class NeighbourWeighting {
   kInverseSquareDistance,  // 1 / physical distance^2, normalised to a mean of 1
 };
 
+struct PottsGapResult;
+
 struct InterpolateOptions {
   InterpolationMethod method = InterpolationMethod::kPotts;
 
@@ -82,6 +86,11 @@ struct InterpolateOptions {
   uint64_t seed = 1;
   int tileSize = 64;      // x/y edge of the blocks swept by one task (no effect on results)
   int gapsInFlight = 0;   // gaps held in memory at once; 0 = threads + 1
+  // Distributed runs (issue 8): gaps solved elsewhere. Called for every gap
+  // with its known slices (and grey values) read; returning true means it
+  // filled the unknown slices and `result` (e.g. from a unit file), so the
+  // gap is not solved here.
+  std::function<bool(Gap& gap, PottsGapResult& result)> solvedElsewhere;
   // Use the AVX2 kernel where the CPU has it. The scalar kernel gives
   // bit-identical results; this switch exists so tests can check that.
   bool vectorKernel = true;
@@ -107,6 +116,12 @@ struct GapStats {
   int quenchSweeps = 0;
   bool converged = true;  // the quench reached the threshold
   double seconds = 0;     // solve time (thread time, without I/O)
+};
+
+// One gap's Potts statistics (potts.hpp).
+struct PottsGapResult {
+  GapStats gap;
+  std::vector<SweepStats> sweeps;  // constant sweeps, then quench sweeps
 };
 
 struct InterpolateResult {
@@ -141,6 +156,24 @@ VolumeHeader interpolatedHeader(const VolumeHeader& sparse);
 // for fewer than two known slices, ConfigError for bad options.
 InterpolateResult interpolate(VolumeReader& sparse, VolumeWriter& out, const InterpolateOptions& options,
                               ProgressSink& progress = nullProgress());
+
+// One gap between consecutive known slices, as a unit of work.
+struct GapUnit {
+  int64_t lowerSlice = 0, upperSlice = 0;
+  double cost = 0;  // estimate: unknown voxels
+};
+// The gaps of `sparse` that hold unknown slices, ascending.
+std::vector<GapUnit> interpolationGaps(const VolumeHeader& sparse);
+
+// Solves one gap on its own exactly as interpolate() does (same result for
+// any thread count): reads its known slices and grey values from `sparse`.
+// Returns the gap (unknown slices filled) and, for the Potts method, its
+// sweep statistics.
+struct SolvedGap {
+  Gap gap;
+  PottsGapResult potts;
+};
+SolvedGap solveInterpolationGap(VolumeReader& sparse, const GapUnit& unit, const InterpolateOptions& options);
 
 // Text names used by the CLI and the config ("potts", "positive", "bracket", ...);
 // parsing throws ConfigError listing the accepted names.

@@ -12,10 +12,6 @@ namespace grainmesh {
 // The constrained Potts model on one gap (paper eq. 1). Random numbers depend
 // only on (seed, sweep, global voxel index), so the result is the same for any
 // thread count or tile size (the global voxel index is (z * ny + y) * nx + x).
-struct PottsGapResult {
-  GapStats gap;
-  std::vector<SweepStats> sweeps;  // constant sweeps, then quench sweeps
-};
 PottsGapResult solvePottsGap(Gap& gap, const InterpolateOptions& options);
 
 // Optical coefficient u(j) of every voxel of the gap (x fastest), or empty

@@ -10,6 +10,8 @@
 // hooks of the facets meeting at a triple line share its vertices exactly).
 #include <cstdint>
 #include <functional>
+#include <utility>
+#include <vector>
 
 #include "grainmesh/extract/facet_index.hpp"
 #include "grainmesh/io/volume_io.hpp"
@@ -47,6 +49,32 @@ bool isTripleLineVertex(const VolumeHeader& header, uint64_t vertexId);
 
 FacetStageStats runFacetStage(VolumeReader& volume, const FacetIndex& index, FacetStore& store,
                               const FacetStageOptions& options, ProgressSink& progress = nullProgress());
+
+// The stage's units of work for distributed runs (issue 8). Unit c is the
+// batch of facets whose last cube layer lies in [c, c + 1) * chunkLayers:
+// exactly the batch the sweep of runFacetStage simplifies after its chunk c,
+// against the same window, so computeFacetUnit gives the sweep's records
+// byte for byte wherever it runs.
+struct FacetUnit {
+  int64_t chunk = 0;
+  std::vector<int64_t> facets;            // ascending ids
+  int64_t firstLayer = 0, lastLayer = 0;  // cube layers the facets span
+  double cost = 0;                        // estimate: triangles plus voxels to extract
+};
+
+// Every non-empty unit, ascending chunk. Throws ConfigError for chunkLayers < 1.
+std::vector<FacetUnit> facetUnits(const FacetIndex& index, const VolumeHeader& header, int64_t chunkLayers);
+
+struct FacetUnitResult {
+  std::vector<std::pair<int64_t, FacetRecord>> records;  // ascending facet id
+  int64_t collapses = 0;
+  double extractSeconds = 0, simplifySeconds = 0, seconds = 0;
+};
+
+// Extracts the unit's layers (the sweep's chunks from the one holding its
+// first layer) and simplifies its facets; options.checkpoint is not called.
+FacetUnitResult computeFacetUnit(VolumeReader& volume, const FacetIndex& index, const FacetUnit& unit,
+                                 const FacetStageOptions& options);
 
 struct GlueStats {
   int64_t facets = 0, triangles = 0, vertices = 0, sharedVertices = 0;

@@ -7,6 +7,10 @@
 // Every unit of work is committed atomically into the work folder and
 // recorded, so a run stopped by a crash, kill -9, a signal or --max-time
 // continues with `resume` and gives byte-identical mesh outputs.
+// Under MPI (cluster.hpp), interpolation gaps and facet batches are handed
+// out over the ranks as units of work (work_units.hpp); rank 0 gathers them
+// and runs everything else; the outputs are byte-identical to a single
+// process's.
 #include <atomic>
 #include <cstdint>
 #include <filesystem>
@@ -29,6 +33,15 @@ struct RunOptions {
   // `pauseMarker` and wait forever (for a kill -9). Negative: never.
   int64_t pauseAfterBatches = -1;
   std::filesystem::path pauseMarker;
+  int pauseRank = -1;  // distributed runs: only this rank pauses (-1: any)
+
+  // Stop after this stage with its work recorded ("volume" or "facets";
+  // empty: run to the end). A later run with resume continues.
+  std::string stopAfter;
+  // Job arrays (issue 8): run only share `share` of `shares` of the facet
+  // units (the volume stage must be done), write them into the work folder
+  // and stop; shares == 0: not a share.
+  int share = 0, shares = 0;
 };
 
 struct RunResult {
@@ -38,6 +51,11 @@ struct RunResult {
   bool verified = false;
   bool verifyPassed = false;
   double seconds = 0;
+  // False when this process stopped before the outputs: a worker rank, a
+  // share of a job array, or stopAfter.
+  bool complete = true;
+  std::string stoppedAfter;  // the last stage this process finished when !complete
+  int64_t unitsRun = 0;      // distributed work units run by this process
 };
 
 // Memory the run is expected to need at most, from the facet index (bytes);
