@@ -20,9 +20,13 @@ target_link_libraries(grainmesh_core
           draco::draco PkgConfig::LMDB)
 
 if(GRAINMESH_MPI AND MPI_CXX_FOUND)
-  # Only src/pipeline/cluster.cpp includes <mpi.h>.
-  target_compile_definitions(grainmesh_core PRIVATE GRAINMESH_HAVE_MPI)
-  target_link_libraries(grainmesh_core PRIVATE MPI::MPI_CXX)
+  # Only pipeline/cluster.cpp includes <mpi.h>: MPI's flags go to it alone, so
+  # switching MPI on or off recompiles one file.
+  set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/pipeline/cluster.cpp PROPERTIES
+    COMPILE_DEFINITIONS GRAINMESH_HAVE_MPI
+    INCLUDE_DIRECTORIES "${MPI_CXX_INCLUDE_DIRS}"
+    COMPILE_OPTIONS "${MPI_CXX_COMPILE_OPTIONS}")
+  target_link_libraries(grainmesh_core PRIVATE ${MPI_CXX_LIBRARIES})
 endif()
 
 file(GLOB cli_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*.cpp)

@@ -13,6 +13,9 @@
 #include "grainmesh/errors.hpp"
 
 #ifdef GRAINMESH_HAVE_MPI
+// The C API only: the deprecated C++ bindings do not compile warning-free.
+#define OMPI_SKIP_MPICXX 1
+#define MPICH_SKIP_MPICXX 1
 #include <mpi.h>
 #endif
 

@@ -293,9 +293,12 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
         // The gaps over the ranks, each into its unit file; rank 0 then
         // writes the volume from them below.
         InterpolateOptions unitOptions = interpolateOptionsFromConfig(config);
+        const auto unitsStart = Clock::now();
         const UnitRunStats units = runGapUnits(cluster, *input, work, gaps, unitOptions, [&] { checkpoint(); });
         result.unitsRun += units.here.unitsHere;
-        details["gap_units"] = {{"units", units.units}, {"rank0_units", units.here.unitsHere}};
+        details["gap_units"] = {{"units", units.units},
+                                {"rank0_units", units.here.unitsHere},
+                                {"seconds", since(unitsStart)}};
       }
       if (coordinator && interpolated) {
         InterpolateOptions interpolateOptions = interpolateOptionsFromConfig(config);
@@ -314,6 +317,9 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
         details["unknown_voxels"] = interpolation.unknownVoxels;
         details["voxel_updates"] = interpolation.voxelUpdates;
         details["updates_per_second"] = interpolation.updatesPerSecond;
+        std::vector<double> gapSeconds;  // solve time per gap (the unit costs of a distributed run)
+        for (const GapStats& gap : interpolation.gaps) gapSeconds.push_back(gap.seconds);
+        details["gap_seconds"] = gapSeconds;
         spdlog::info("interpolated {} unknown voxels of {} in {:.2f} s", interpolation.unknownVoxels, input->source(),
                      since(stageStart));
       } else if (coordinator) {
@@ -447,6 +453,8 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
         result.seconds = since(start);
         return result;
       }
+      const double unitSeconds = since(unitsStart);
+      const auto importStart = Clock::now();
       const FacetImportStats imported = importFacetUnits(work, units, *openedStore);
       releaseFileMappings(facetData);
       FacetStageStats facetStats = imported.facets;
@@ -458,6 +466,8 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
       details["units_run"] = ran.units;
       details["unit_seconds"] = imported.unitSeconds;
       details["unit_ranks"] = imported.unitRanks;
+      details["units_seconds"] = unitSeconds;  // wall time of the hand-out, all ranks
+      details["import_seconds"] = since(importStart);
       spdlog::info("facets: {} units over {} ranks, {} midpoint -> {} triangles in {:.2f} s", ran.units,
                    cluster.size(), facetStats.midpointTriangles, facetStats.outputTriangles, facetStats.seconds);
       stageReport("facets", facetStats.seconds, details);
