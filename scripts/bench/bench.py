@@ -202,7 +202,9 @@ def case_voronoi(b):
             "verify_simplified": b.verify("voronoi.simplified", interpolated, simplified)}
 
 
-def run_config(b, name, input_path, memory_limit, extra_sets=()):
+def run_config(b, name, input_path, memory_limit, extra_sets=(), extra_args=(), launcher=()):
+    """`grainmesh run` in a fresh WORK/run-NAME; `launcher` goes before the
+    binary (mpirun ...), `extra_args` after the config (--stop-after ...)."""
     folder = b.work / f"run-{name}"
     if folder.exists():
         shutil.rmtree(folder)
@@ -212,7 +214,7 @@ def run_config(b, name, input_path, memory_limit, extra_sets=()):
     sets = []
     for item in extra_sets:
         sets += ["--set", item]
-    timing = b.timed(b.gm("run", config, *sets), f"run-{name}", check=False)
+    timing = b.timed([*launcher, *b.gm("run", config, *extra_args, *sets)], f"run-{name}", check=False)
     report_path = folder / "report.json"
     report = b.load(report_path) if report_path.exists() else None
     return folder, {"timing": timing, "memory_limit": memory_limit, "report": report}
@@ -244,6 +246,40 @@ def case_run(b):
     run["paper"] = {"seconds": 87 * 60, "max_triangles_in_memory": 8149974}
     run["sizes"] = file_sizes(b, folder, "voronoi")
     return run
+
+
+def case_cluster(b):
+    """Issue 8: MPI hand-out of gaps and facet units, 1 rank vs 2 ranks.
+    The tantalum size (every 5th slice, as `run`), 1 rank x all threads vs
+    mpirun -np 2 x 1 thread, both stopped after the facet stage; the per-unit
+    costs come from the work manifests."""
+    size, grains = voronoi_size(b)
+    _, sparse = b.synth("voronoi", "voronoi", "--size", size, "--grains", str(grains), "--seed", "7", keep_every=5)
+    memory_limit = "8GiB"
+    stop = ["--stop-after", "facets"]
+
+    def manifest_details(folder):
+        path = folder / "work" / "manifest.json"
+        units = b.load(path).get("units", {}) if path.exists() else {}
+        return {"volume": units.get("volume"), "facets": units.get("facets")}
+
+    folder, one = run_config(b, "cluster-1rank", sparse, memory_limit, extra_args=stop)
+    one.update({"ranks": 1, "threads_per_rank": os.cpu_count(), "manifest": manifest_details(folder)})
+    one.pop("report", None)  # --stop-after facets writes none
+    result = {"size": size, "grains": grains, "memory_limit": memory_limit, "one_rank": one}
+    mpirun = shutil.which("mpirun")
+    if not mpirun:
+        result["two_ranks"] = {"skipped": "mpirun not found (Debian: openmpi-bin)"}
+        return result
+    launcher = ["mpirun", "--allow-run-as-root", "--oversubscribe", "-np", "2", "--bind-to", "none"]
+    folder, two = run_config(b, "cluster-2ranks", sparse, memory_limit, extra_sets=["resources.threads=1"],
+                             extra_args=stop, launcher=launcher)
+    two.update({"ranks": 2, "threads_per_rank": 1, "manifest": manifest_details(folder)})
+    two.pop("report", None)
+    # os.wait4 on mpirun: CPU summed over the ranks, peak RSS the largest single process.
+    two["timing"]["rss_note"] = "largest single process (a rank)"
+    result["two_ranks"] = two
+    return result
 
 
 def case_real(b):
@@ -389,6 +425,7 @@ CASES = {
     "spiral": case_spiral,
     "voronoi": case_voronoi,
     "run": case_run,
+    "cluster": case_cluster,
     "real": case_real,
     "peers": case_peers,
     "scaling": case_scaling,

@@ -71,6 +71,25 @@ def provenance(record):
             f"{m['memory_bytes'] / (1 << 30):.0f} GiB, {mode} run, load average before {load}")
 
 
+def percentile(values, fraction):
+    """Linear interpolation between the closest ranks (numpy's default)."""
+    ordered = sorted(values)
+    position = fraction * (len(ordered) - 1)
+    low = int(position)
+    high = min(low + 1, len(ordered) - 1)
+    return ordered[low] + (ordered[high] - ordered[low]) * (position - low)
+
+
+def dynamic_makespan(costs, ranks):
+    """The dynamic hand-out: units in descending cost, each to the rank that
+    becomes free first; returns the time the last rank finishes."""
+    free = [0.0] * ranks
+    for cost in sorted(costs, reverse=True):
+        earliest = min(range(ranks), key=lambda r: free[r])
+        free[earliest] += cost
+    return max(free)
+
+
 def timing_note(timing):
     if timing["runs"] > 1:
         return f"median of {timing['runs']}"
@@ -94,9 +113,12 @@ class Report:
             self.out("| " + " | ".join(str(c) for c in row) + " |")
         self.out()
 
-    def target(self, issue, text, paper, ours, met):
-        status = "not measured in this run (the full run has it)" if met is None else (
-            "met" if met else "**missed**")
+    def target(self, issue, text, paper, ours, met, status=None):
+        """met: True/False/None (None: not measured at this size); status:
+        a text that replaces met for rows without a threshold ("measured")."""
+        if status is None:
+            status = "not measured in this run (the full run has it)" if met is None else (
+                "met" if met else "**missed**")
         self.targets.append((issue, text, paper, ours, status))
 
     def case(self, name):
@@ -346,6 +368,182 @@ class Report:
                     where + f"{reduction:.1f}x, {'PASS' if verify.get('passed') else 'FAIL or not run'}",
                     ok and reduction >= 10 if full else None)
 
+    def cluster(self):
+        record, r = self.case("cluster")
+        if record is not None and not r:
+            self.section_heading("Distributed runs (issue 8)", record)
+            return
+        if not r:
+            return
+        self.section_heading(f"Distributed runs (issue 8): Voronoi {r['size']}, {r['grains']:,} grains, every 5th "
+                             f"slice, to the end of the facet stage", record)
+        one, two = r["one_rank"], r.get("two_ranks") or {}
+        full = r["size"] == "800x213x71"
+        where = "" if full else f"{r['size']}: "
+        status = "measured" if full else "measured at the --quick size"
+        self.out(f"`grainmesh run --stop-after facets` with resources.memory_limit {r['memory_limit']}, each run in a "
+                 "fresh output folder, 1 run each: (a) one process with all threads, (b) `mpirun -np 2` with "
+                 "`resources.threads=1`: the interpolation gaps and the facet units (one per chunk of cube layers) "
+                 "handed out over the ranks. CPU is summed over mpirun's ranks; peak RSS is the largest single "
+                 "process (os.wait4). The commands:")
+        self.out()
+        for entry in (one, two):
+            if "timing" in entry:
+                self.out(f"    {entry['timing']['command']}")
+        self.out()
+        if "skipped" in two:
+            self.out(f"Run (b) skipped: {two['skipped']}.")
+            self.out()
+        rows = []
+        for label, entry in (("(a) 1 rank x all threads", one), ("(b) 2 ranks x 1 thread", two)):
+            t = entry.get("timing")
+            if not t:
+                continue
+            label = label.replace("all threads", f"{entry.get('threads_per_rank')} threads")
+            rows.append([label, fmt_s(t["wall_seconds"]), fmt_s(t["cpu_seconds"]), fmt_mib(t["peak_rss_bytes"]),
+                         "" if t["exit_code"] == 0 else f"exit {t['exit_code']}"])
+        speedup = None
+        if one.get("timing") and two.get("timing"):
+            speedup = one["timing"]["wall_seconds"] / two["timing"]["wall_seconds"]
+        self.table(["run", "wall", "CPU", "peak RSS", "note"], rows)
+        if speedup:
+            self.out(f"Speed-up of (b) over (a): {speedup:.2f}x (same 2 cores, so this only shows what the hand-out "
+                     "costs or saves against threads).")
+            self.out()
+        if one.get("timing") and two.get("timing"):
+            self.target(8, "800x213x71 to the end of the facet stage: wall of 1 rank x all threads and 2 ranks x 1 "
+                        "thread", "", where + f"{fmt_s(one['timing']['wall_seconds'])} / "
+                        f"{fmt_s(two['timing']['wall_seconds'])} ({speedup:.2f}x)", None, status=status)
+
+        volume_b = (two.get("manifest") or {}).get("volume") or {}
+        facets_b = (two.get("manifest") or {}).get("facets") or {}
+        volume_a = (one.get("manifest") or {}).get("volume") or {}
+        gaps = volume_b.get("gap_seconds") or volume_a.get("gap_seconds")
+        gap_source = "(b)" if volume_b.get("gap_seconds") else "(a)"
+        units = facets_b.get("unit_seconds")
+        rows = []
+        for label, costs in ((f"interpolation gaps {gap_source}", gaps), ("facet units (b)", units)):
+            if not costs:
+                missing = "run (b) skipped" if "skipped" in two else "not recorded by this build"
+                rows.append([label, missing, "", "", "", "", "", "", ""])
+                continue
+            mean = sum(costs) / len(costs)
+            rows.append([label, fmt_int(len(costs)), fmt_s(min(costs)), fmt_s(percentile(costs, 0.5)), fmt_s(mean),
+                         fmt_s(percentile(costs, 0.9)), fmt_s(max(costs)), fmt_s(sum(costs)),
+                         f"{max(costs) / mean:.2f}" if mean > 0 else ""])
+        self.out("Unit costs as measured (seconds each unit took on its rank; a gap is the Potts solve between two "
+                 "kept slices, a facet unit the extraction and per-facet simplification of the facets that end in "
+                 "one chunk of cube layers):")
+        self.out()
+        self.table(["units", "count", "min", "median", "mean", "p90", "max", "sum", "max/mean"], rows)
+
+        ranks = facets_b.get("ranks")
+        unit_ranks = facets_b.get("unit_ranks")
+        if units and unit_ranks and ranks:
+            busy = [0.0] * ranks
+            counts = [0] * ranks
+            for seconds, rank in zip(units, unit_ranks):
+                busy[rank] += seconds
+                counts[rank] += 1
+            mean_busy = sum(busy) / ranks
+            balance = max(busy) / mean_busy if mean_busy > 0 else None
+            gap_units = volume_b.get("gap_units") or {}
+            gap_note = ""
+            if gap_units.get("units") is not None:
+                rank0 = gap_units.get("rank0_units", 0)
+                gap_note = (f" Gaps: rank 0 solved {rank0} of {gap_units['units']}, the other rank(s) "
+                            f"{gap_units['units'] - rank0} (the manifest names no rank per gap).")
+            self.table(["rank", "facet units", "busy"],
+                       [[rank, counts[rank], fmt_s(busy[rank])] for rank in range(ranks)])
+            phases = ""
+            if facets_b.get("units_seconds") is not None:
+                phases = (f"; the hand-out phase took {fmt_s(facets_b['units_seconds'])} wall, the import of the "
+                          f"unit files into the store {fmt_s(facets_b.get('import_seconds'))}")
+            self.out(f"Load balance of the facet units in (b): max/mean busy = {balance:.3f}{phases}.{gap_note}")
+            self.out()
+            self.target(8, "800x213x71, 2 ranks: load balance of the facet units (max/mean busy seconds)", "",
+                        where + f"{balance:.3f} (busy " + " / ".join(fmt_s(x) for x in busy) + ")", None,
+                        status=status)
+
+        gap_wall = (volume_b.get("gap_units") or {}).get("seconds")
+        units_wall = facets_b.get("units_seconds")
+        if not (gaps and units and gap_wall is not None and units_wall is not None and two.get("timing")):
+            self.out("Projected efficiency: not computed (run (b) or its unit times are missing from these results).")
+            self.out()
+            return
+        serial = two["timing"]["wall_seconds"] - gap_wall - units_wall
+        rest, rest_note = self.cluster_rest(r)
+        counts = [1, 2, 16, 64, 256]
+
+        def model(serial_part, p):
+            time = serial_part + dynamic_makespan(gaps, p) + dynamic_makespan(units, p)
+            t1 = serial_part + sum(gaps) + sum(units)
+            return time, t1 / (p * time)
+
+        rows = []
+        for label, serial_part in (("distributed stages", serial), ("whole run", None if rest is None else
+                                                                       serial + rest)):
+            if serial_part is None:
+                rows.append([label, "not measured"] + [""] * len(counts))
+                continue
+            cells = []
+            for p in counts:
+                time, efficiency = model(serial_part, p)
+                cells.append(f"{efficiency * 100:.0f}% ({fmt_s(time)})")
+            rows.append([label, fmt_s(serial_part)] + cells)
+        model2 = model(serial, 2)[0]
+        self.out("Projected parallel efficiency from the measured unit costs: the dynamic hand-out is simulated "
+                 "(units in descending measured seconds, each to the rank that becomes free first), separately for "
+                 "the gaps and for the facet units; T(P) = S + M_gaps(P) + M_facets(P), T1 = S + sum(gaps) + "
+                 "sum(facet units), efficiency = T1 / (P T(P)). S, the serial part, is (b)'s wall minus its two "
+                 f"hand-out phases ({fmt_s(two['timing']['wall_seconds'])} - {fmt_s(gap_wall)} - "
+                 f"{fmt_s(units_wall)} = {fmt_s(serial)}: start-up, rank 0 writing the volume, the facet index, the "
+                 "import). **The model covers the distributed stages only** (volume and facets) and assumes one "
+                 "core per rank and no contention; it ignores start-up and communication growing with P. "
+                 f"Check: at P = 2 it gives {fmt_s(model2)} against the measured "
+                 f"{fmt_s(two['timing']['wall_seconds'])}. "
+                 f"The 'whole run' row adds to S the rank-0-only rest of a complete run (glue, blocks, simplify, "
+                 f"outputs, verify): {rest_note}.")
+        self.out()
+        self.table(["model", "S"] + [f"P = {p}" for p in counts], rows)
+        t = two["timing"]
+        core_share = t["cpu_seconds"] / (two["ranks"] * t["wall_seconds"])
+        load = ", ".join(f"{x:.2f}" for x in record.get("load_average_before", []))
+        self.out(f"With {len(gaps)} gaps and {len(units)} facet units, no stage has work for more ranks than that: "
+                 f"beyond, T(P) stays at S + the largest gap + the largest facet unit "
+                 f"({fmt_s(serial + max(gaps) + max(units))}). The unit seconds are wall seconds on this shared "
+                 f"machine: in (b) each rank got {core_share * 100:.0f}% of a core on average (load average before "
+                 f"{load}), so they include waiting for a core; the efficiencies rest on the units' relative costs, "
+                 "and the 'whole run' rest comes from another run at another load.")
+        self.out()
+        efficiency = {p: model(serial, p)[1] for p in (16, 64, 256)}
+        ours = " / ".join(f"{efficiency[p] * 100:.0f}%" for p in (16, 64, 256))
+        self.target(8, "800x213x71: projected parallel efficiency of the distributed stages at 16 / 64 / 256 ranks "
+                    "(from the measured unit costs)", "", where + ours, None, status=status)
+        if rest is not None:
+            whole = " / ".join(f"{model(serial + rest, p)[1] * 100:.0f}%" for p in (16, 64, 256))
+            self.target(8, "800x213x71: projected parallel efficiency of the whole run at 16 / 64 / 256 ranks "
+                        "(rank 0's rest from the `run` case)", "", where + whole, None, status=status)
+        self.plot_cluster(units, gaps, serial, rest, model)
+
+    def cluster_rest(self, cluster):
+        """Seconds of a complete run after the facet stage (rank 0 alone), from
+        the `run` case's report when it has the cluster case's size."""
+        record, run = self.case("run")
+        if not run or not run.get("report"):
+            return None, "not measured (no `run` case with a report in these results)"
+        if run.get("size") != cluster["size"]:
+            return None, (f"not measured at this size (the `run` case is {run.get('size')}, this case "
+                          f"{cluster['size']})")
+        stages = run["report"].get("stages", {})
+        parts = {name: stages[name]["seconds"] for name in ("glue", "blocks", "simplify", "outputs", "verify")
+                 if name in stages and stages[name].get("seconds") is not None}
+        rest = sum(parts.values())
+        mode = "--quick" if record["quick"] else "full"
+        return rest, (f"{fmt_s(rest)} from the `run` case ({mode} run, commit {record['commit']}, memory_limit "
+                      f"{run.get('memory_limit')}, all threads of this machine: " +
+                      ", ".join(f"{name} {fmt_s(seconds)}" for name, seconds in parts.items()) + ")")
+
     def real_pipeline(self):
         record, real = self.case("real")
         if not real or "skipped" in real:
@@ -461,6 +659,38 @@ class Report:
         self.out("![stage times vs volume size](img/bench_scaling.png)")
         self.out()
 
+    def plot_cluster(self, units, gaps, serial, rest, model):
+        plt = self.plotting()
+        if plt is None:
+            return
+        figure, (left, right) = plt.subplots(1, 2, figsize=(10, 4))
+        left.hist(units, bins=min(30, max(5, len(units))), color="tab:blue", label="facet units")
+        left.set_xlabel("seconds per unit (measured, run (b))")
+        left.set_ylabel("units")
+        left.set_title(f"{len(units)} facet units")
+        left.grid(True, alpha=0.3)
+        ranks = [2 ** k for k in range(9)]
+        right.semilogx(ranks, [model(serial, p)[1] * 100 for p in ranks], marker="o", base=2,
+                       label="distributed stages")
+        if rest is not None:
+            right.semilogx(ranks, [model(serial + rest, p)[1] * 100 for p in ranks], marker="s", base=2,
+                           label="whole run")
+        right.set_xticks(ranks)
+        right.set_xticklabels([str(p) for p in ranks])
+        right.set_xlabel("ranks")
+        right.set_ylabel("projected parallel efficiency (%)")
+        right.set_ylim(0, 105)
+        right.set_title("dynamic hand-out of the measured unit costs")
+        right.legend()
+        right.grid(True, which="both", alpha=0.3)
+        figure.tight_layout()
+        path = self.image_dir / "bench_cluster.png"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        figure.savefig(path, dpi=100)
+        plt.close(figure)
+        self.out("![facet unit costs and projected efficiency](img/bench_cluster.png)")
+        self.out()
+
     def plot_interpolation(self, rows):
         plt = self.plotting()
         if plt is None or not rows:
@@ -504,6 +734,7 @@ class Report:
         self.surfaces()
         self.verifier()
         self.run()
+        self.cluster()
         self.real_pipeline()
         self.peers()
         self.scaling()
