@@ -180,7 +180,9 @@ struct Scratch {
 class LayerMesher {
  public:
   LayerMesher(const VolumeHeader& header, const ExtractOptions& options)
-      : dims_(header.dims), lattice_(header), cases_(buildRuntimeCases(lattice_)), layerEnd_(options.layerEnd) {}
+      : dims_(header.dims), lattice_(header), cases_(buildRuntimeCases(lattice_)), layerEnd_(options.layerEnd) {
+    rect_ = options.cubeRect.value_or(std::array<int64_t, 4>{-1, -1, dims_.nx, dims_.ny});
+  }
 
   void mesh(LayerJob& job, Scratch& scratch) const {
     const int64_t nx = dims_.nx, ny = dims_.ny;
@@ -199,25 +201,26 @@ class LayerMesher {
       scratch.nextStamp = 0;
     }
     auto freshStamp = [&scratch] { return ++scratch.nextStamp; };
-    scratch.rowStamp[(-1) & 1] = freshStamp();  // canonical row -1
+    const int64_t xBegin = rect_[0], yBegin = rect_[1], xEnd = rect_[2], yEnd = rect_[3];
+    scratch.rowStamp[yBegin & 1] = freshStamp();  // canonical row yBegin
     scratch.ids.reserve(scratch.expectedVertices + scratch.expectedVertices / 8);
     scratch.ids.clear();
     // Sized from earlier layers so the buffers rarely grow.
     reserveLarge(job.triangles, scratch.expectedTriangles + scratch.expectedTriangles / 8);
     reserveLarge(job.labels, scratch.expectedTriangles + scratch.expectedTriangles / 8);
     job.stats.layers = 1;
-    job.stats.cubes = (nx + 1) * (ny + 1);
+    job.stats.cubes = (xEnd - xBegin) * (yEnd - yBegin);
     const auto& tetsEven = cubeTetrahedra(0);
     const auto& tetsOdd = cubeTetrahedra(1);
-    for (int64_t cy = -1; cy < ny; ++cy) {
+    for (int64_t cy = yBegin; cy < yEnd; ++cy) {
       const int32_t* r00 = lower + (cy + 1) * rowStride;  // (y, z) = (cy, cz)
       const int32_t* r01 = r00 + rowStride;               // (cy + 1, cz)
       const int32_t* r10 = upper + (cy + 1) * rowStride;  // (cy, cz + 1)
       const int32_t* r11 = r10 + rowStride;
       scratch.rowStamp[(cy + 1) & 1] = freshStamp();  // canonical row cy + 1 starts empty
       VertexSlot* const slotRows[2] = {scratch.rows[0].data(), scratch.rows[1].data()};
-      uint64_t base = lattice_.id({-kLatticeScale, kLatticeScale * cy, kLatticeScale * cz});
-      for (int64_t cx = -1; cx < nx; ++cx, base += kLatticeScale) {
+      uint64_t base = lattice_.id({kLatticeScale * xBegin, kLatticeScale * cy, kLatticeScale * cz});
+      for (int64_t cx = xBegin; cx < xEnd; ++cx, base += kLatticeScale) {
         const int64_t i = cx + 1;
         const std::array<int32_t, 8> corner{r00[i], r00[i + 1], r01[i], r01[i + 1],
                                             r10[i], r10[i + 1], r11[i], r11[i + 1]};
@@ -313,6 +316,7 @@ class LayerMesher {
   SurfaceVertexLattice lattice_;
   RuntimeCases cases_;
   int64_t layerEnd_;
+  std::array<int64_t, 4> rect_{};  // cube min corners [x0, x1) x [y0, y1)
 };
 
 void addStats(ExtractStats& total, const ExtractStats& layer) {
@@ -475,6 +479,13 @@ ExtractResult extractMidpointSurface(VolumeReader& volume, const ExtractOptions&
   ExtractOptions resolved = options;
   const int64_t layerCount = dims.nz + 1;
   if (resolved.layerEnd < 0) resolved.layerEnd = layerCount;
+  if (const auto& rect = resolved.cubeRect) {
+    const auto [x0, y0, x1, y1] = *rect;
+    if (x0 < -1 || y0 < -1 || x1 > dims.nx || y1 > dims.ny || x0 >= x1 || y0 >= y1) {
+      throw ConfigError(fmt::format("cube rect [{}, {}) x [{}, {}) outside [-1, {}) x [-1, {}) for {}", x0, x1, y0, y1,
+                                    dims.nx, dims.ny, volume.source()));
+    }
+  }
   if (resolved.layerBegin < 0 || resolved.layerBegin > resolved.layerEnd || resolved.layerEnd > layerCount) {
     throw ConfigError(fmt::format("layer range [{}, {}) outside [0, {}] for {} (nz = {})", options.layerBegin,
                                   options.layerEnd, layerCount, volume.source(), dims.nz));

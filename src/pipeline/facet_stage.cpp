@@ -8,6 +8,7 @@
 #include <functional>
 #include <numeric>
 #include <optional>
+#include <tuple>
 #include <unordered_map>
 
 #include "grainmesh/errors.hpp"
@@ -84,6 +85,19 @@ DomainLabels loadWindow(VolumeReader& volume, int64_t z0, int64_t z1) {
   return domain;
 }
 
+// The voxel box a facet is simplified in: its cubes' voxels and two more on
+// every side (clamped to the volume, whose faces then hold the real void).
+std::pair<std::array<int64_t, 3>, std::array<int64_t, 3>> facetDomainBox(const FacetIndexEntry& entry,
+                                                                         const VolumeHeader& header) {
+  const std::array<int64_t, 3> n{header.dims.nx, header.dims.ny, header.dims.nz};
+  std::array<int64_t, 3> begin{}, end{};
+  for (int a = 0; a < 3; ++a) {
+    begin[a] = std::max<int64_t>(0, entry.cubeMin[a] - 2);
+    end[a] = std::min<int64_t>(n[a], entry.cubeMax[a] + 4);
+  }
+  return {begin, end};
+}
+
 struct BatchOutput {
   std::vector<FacetRecord> records;  // in batch order
   std::vector<int64_t> collapses;
@@ -91,10 +105,11 @@ struct BatchOutput {
   double seconds = 0;
 };
 
-// Simplifies the complete facets of one batch (ascending ids) on their own,
-// hooks locked, against one window of label slices spanning the whole batch
-// (paper section 5). The window depends on the batch, so a batch is always
-// processed whole: by the sweep or as one unit (computeFacetUnit).
+// Simplifies complete facets (ascending ids) on their own, hooks locked
+// (paper section 5). One window of label slices is read for all of them, and
+// each facet is simplified against a crop of it around its own cubes, so its
+// result depends on the facet alone, not on which facets share the window:
+// the sweep's batches and a distributed run's units give the same records.
 BatchOutput simplifyBatch(VolumeReader& volume, const FacetIndex& index, const SurfaceVertexLattice& lattice,
                           const std::vector<int64_t>& batch, const std::vector<OpenFacet*>& facets,
                           const FacetStageOptions& options) {
@@ -105,10 +120,11 @@ BatchOutput simplifyBatch(VolumeReader& volume, const FacetIndex& index, const S
     firstLayer = std::min(firstLayer, index.entries[f].firstLayer());
     lastLayer = std::max(lastLayer, index.entries[f].lastLayer());
   }
-  // Facet vertices lie in voxel slices [firstLayer - 1, lastLayer]; one
-  // slice of margin each side, plus the window's unknown border slice.
-  const int64_t z0 = std::max<int64_t>(0, firstLayer - 3);
-  const int64_t z1 = std::min<int64_t>(nz, lastLayer + 3);
+  // Facet vertices lie in voxel slices [firstLayer - 1, lastLayer]; every
+  // facet's crop (facetDomainBox) lies strictly inside the window's known
+  // slices, so the window's own border never shows in a crop.
+  const int64_t z0 = std::max<int64_t>(0, firstLayer - 4);
+  const int64_t z1 = std::min<int64_t>(nz, lastLayer + 4);
   BatchOutput output;
   output.records.resize(batch.size());
   output.collapses.assign(batch.size(), 0);
@@ -131,7 +147,11 @@ BatchOutput simplifyBatch(VolumeReader& volume, const FacetIndex& index, const S
       simplifyOptions.confineToLabels = index.entries[batch[i]].labels;
       simplifyOptions.slabCells = 0;  // facets run in parallel; each one serially
       simplifyOptions.timeTests = false;
-      const SimplifyResult result = simplifySurface(facet.mesh, *domain, simplifyOptions);
+      auto [begin, end] = facetDomainBox(index.entries[batch[i]], volume.header());
+      begin[2] -= z0;
+      end[2] -= z0;
+      const DomainLabels facetDomain = domain->crop(begin, end);
+      const SimplifyResult result = simplifySurface(facet.mesh, facetDomain, simplifyOptions);
       output.collapses[i] = result.stats.collapsesAccepted;
       facet.hookFlags = hookFlagsOf(facet.mesh, lattice);
     }
@@ -289,42 +309,78 @@ FacetStageStats runFacetStage(VolumeReader& volume, const FacetIndex& index, Fac
   return stats;
 }
 
-std::vector<FacetUnit> facetUnits(const FacetIndex& index, const VolumeHeader& header, int64_t chunkLayers) {
-  if (chunkLayers < 1) throw ConfigError("simplify.chunk_layers must be >= 1");
-  const int64_t nz = header.dims.nz;
-  const int64_t chunks = nz / chunkLayers + 1;  // cube layers 0 .. nz
-  std::vector<FacetUnit> units(static_cast<size_t>(chunks));
-  for (size_t f = 0; f < index.entries.size(); ++f) {
-    const FacetIndexEntry& entry = index.entries[f];
-    FacetUnit& unit = units[static_cast<size_t>(entry.lastLayer() / chunkLayers)];
-    if (unit.facets.empty()) {
-      unit.firstLayer = entry.firstLayer();
-      unit.lastLayer = entry.lastLayer();
+uint64_t FacetUnit::key() const {
+  uint64_t hash = 1469598103934665603ull;  // FNV-1a over the ids' bytes
+  for (int64_t id : facets) {
+    for (int shift = 0; shift < 64; shift += 8) {
+      hash ^= static_cast<uint64_t>(id) >> shift & 0xff;
+      hash *= 1099511628211ull;
     }
-    unit.facets.push_back(static_cast<int64_t>(f));
-    unit.firstLayer = std::min(unit.firstLayer, entry.firstLayer());
-    unit.lastLayer = std::max(unit.lastLayer, entry.lastLayer());
-    unit.cost += kUnitCostPerCube * static_cast<double>(entry.cubes);
   }
-  const double layerVoxels = double(header.dims.nx + 2) * double(header.dims.ny + 2);
-  std::vector<FacetUnit> nonEmpty;
-  for (int64_t c = 0; c < chunks; ++c) {
-    FacetUnit& unit = units[static_cast<size_t>(c)];
-    if (unit.facets.empty()) continue;
-    unit.chunk = c;
-    const int64_t extractedLayers = std::min(nz + 1, (c + 1) * chunkLayers) - unit.firstLayer / chunkLayers * chunkLayers;
-    unit.cost += kUnitCostPerLayerVoxel * layerVoxels * static_cast<double>(extractedLayers);
-    nonEmpty.push_back(std::move(unit));
+  return hash;
+}
+
+std::vector<FacetUnit> facetUnits(const FacetIndex& index, const VolumeHeader& header, std::span<const int64_t> facets,
+                                  const FacetUnitOptions& options) {
+  if (options.slabLayers < 1) throw ConfigError("facet units: slabLayers must be >= 1");
+  auto facetCost = [&](int64_t f) {
+    const FacetIndexEntry& entry = index.entries[static_cast<size_t>(f)];
+    const double area = double(entry.cubeMax[0] - entry.cubeMin[0] + 1) * double(entry.cubeMax[1] - entry.cubeMin[1] + 1);
+    return kUnitCostPerCube * double(entry.cubes) +
+           kUnitCostPerLayerVoxel * area * double(entry.lastLayer() - entry.firstLayer() + 1);
+  };
+  double total = 0;
+  for (int64_t f : facets) total += facetCost(f);
+  const double target = options.targetUnits > 0 ? total / double(options.targetUnits) : 0.0;
+  // Compact units: facets by the slab of their last layer, then by the x of
+  // their centre; a unit is cut once it reaches the target cost.
+  std::vector<int64_t> order(facets.begin(), facets.end());
+  auto slab = [&](int64_t f) { return index.entries[static_cast<size_t>(f)].lastLayer() / options.slabLayers; };
+  auto centreX = [&](int64_t f) {
+    const FacetIndexEntry& entry = index.entries[static_cast<size_t>(f)];
+    return entry.cubeMin[0] + entry.cubeMax[0];
+  };
+  std::sort(order.begin(), order.end(), [&](int64_t p, int64_t q) {
+    return std::make_tuple(slab(p), centreX(p), p) < std::make_tuple(slab(q), centreX(q), q);
+  });
+  std::vector<FacetUnit> units;
+  FacetUnit current;
+  double currentCost = 0;
+  auto close = [&] {
+    if (current.facets.empty()) return;
+    std::sort(current.facets.begin(), current.facets.end());
+    current.firstLayer = header.dims.nz + 1;
+    current.lastLayer = 0;
+    current.cubeRect = {header.dims.nx, header.dims.ny, -1, -1};
+    for (int64_t f : current.facets) {
+      const FacetIndexEntry& entry = index.entries[static_cast<size_t>(f)];
+      current.firstLayer = std::min(current.firstLayer, entry.firstLayer());
+      current.lastLayer = std::max(current.lastLayer, entry.lastLayer());
+      current.cubeRect[0] = std::min(current.cubeRect[0], entry.cubeMin[0]);
+      current.cubeRect[1] = std::min(current.cubeRect[1], entry.cubeMin[1]);
+      current.cubeRect[2] = std::max(current.cubeRect[2], entry.cubeMax[0] + 1);
+      current.cubeRect[3] = std::max(current.cubeRect[3], entry.cubeMax[1] + 1);
+    }
+    const double rectArea = double(current.cubeRect[2] - current.cubeRect[0]) * double(current.cubeRect[3] - current.cubeRect[1]);
+    current.cost = currentCost + kUnitCostPerLayerVoxel * rectArea * double(current.lastLayer - current.firstLayer + 1);
+    units.push_back(std::move(current));
+    current = FacetUnit{};
+    currentCost = 0;
+  };
+  for (size_t k = 0; k < order.size(); ++k) {
+    if (k > 0 && slab(order[k]) != slab(order[k - 1])) close();
+    current.facets.push_back(order[k]);
+    currentCost += facetCost(order[k]);
+    if (currentCost >= target) close();
   }
-  return nonEmpty;
+  close();
+  return units;
 }
 
 FacetUnitResult computeFacetUnit(VolumeReader& volume, const FacetIndex& index, const FacetUnit& unit,
                                  const FacetStageOptions& options) {
   const auto start = Clock::now();
   const VolumeHeader& header = volume.header();
-  const int64_t nz = header.dims.nz, chunkLayers = options.chunkLayers;
-  if (chunkLayers < 1) throw ConfigError("simplify.chunk_layers must be >= 1");
   const SurfaceVertexLattice lattice(header);
   const std::unordered_map<uint64_t, int64_t> facetOfPair = facetsByPair(index);
   std::vector<uint8_t> inUnit(index.entries.size(), 0);
@@ -332,18 +388,16 @@ FacetUnitResult computeFacetUnit(VolumeReader& volume, const FacetIndex& index, 
   std::unordered_map<int64_t, OpenFacet> open;
   for (int64_t f : unit.facets) open[f];  // a facet without triangles is stored empty
   FacetUnitResult result;
-  // The sweep's chunks (same boundaries, same order), so every facet's
-  // triangles and vertices arrive in the sweep's order.
-  const int64_t unitEnd = std::min(nz + 1, (unit.chunk + 1) * chunkLayers);
-  for (int64_t layer = unit.firstLayer / chunkLayers * chunkLayers; layer < unitEnd; layer += chunkLayers) {
-    auto extractStart = Clock::now();
-    ExtractOptions extractOptions;
-    extractOptions.layerBegin = layer;
-    extractOptions.layerEnd = std::min(layer + chunkLayers, nz + 1);
-    const ExtractResult piece = extractMidpointSurface(volume, extractOptions);
-    routeTriangles(piece, lattice, facetOfPair, [&](int64_t f) { return inUnit[static_cast<size_t>(f)] != 0; }, open);
-    result.extractSeconds += since(extractStart);
-  }
+  // The unit's cubes only: each facet's triangles arrive in the order of the
+  // whole volume's extraction (layers ascending, then y, x within a layer).
+  auto extractStart = Clock::now();
+  ExtractOptions extractOptions;
+  extractOptions.layerBegin = unit.firstLayer;
+  extractOptions.layerEnd = unit.lastLayer + 1;
+  extractOptions.cubeRect = unit.cubeRect;
+  const ExtractResult piece = extractMidpointSurface(volume, extractOptions);
+  routeTriangles(piece, lattice, facetOfPair, [&](int64_t f) { return inUnit[static_cast<size_t>(f)] != 0; }, open);
+  result.extractSeconds = since(extractStart);
   std::vector<OpenFacet*> facets;
   for (int64_t f : unit.facets) facets.push_back(&open.at(f));
   BatchOutput output = simplifyBatch(volume, index, lattice, unit.facets, facets, options);

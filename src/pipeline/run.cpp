@@ -6,9 +6,11 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstring>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
+#include <numeric>
 #include <optional>
 #include <thread>
 
@@ -117,6 +119,9 @@ int64_t directoryBytes(const fs::path& folder) {
 // facet index; confined per-facet simplification leaves 59% of the demo's
 // midpoint triangles (the hooks stay); the simplifier needs 210-270 bytes per
 // triangle (sphere-boxes, a 4.4 M-triangle crop).
+// Distributed facet stage: about this many units per rank (or share), so the
+// dynamic hand-out can even out units of unequal cost.
+constexpr int64_t kFacetUnitsPerProcess = 8;
 constexpr double kTrianglesPerPairCube = 4.8;
 constexpr int64_t kOpenTriangleBytes = 96;    // mesh arrays, id map, hook flag
 constexpr int64_t kGluedTriangleBytes = 300;  // glued mesh plus the simplifier's working set
@@ -140,7 +145,7 @@ MemoryPlan planMemory(const VolumeHeader& header, const FacetIndex& index, int64
   for (double delta : openDelta) maxOpen = std::max(maxOpen, open += delta);
   // Facets are buffered until their chunk ends: up to one chunk more.
   plan.openFacetBytes = static_cast<int64_t>(maxOpen * kOpenTriangleBytes * (1.0 + double(chunkLayers) / 16.0));
-  plan.windowBytes = simplify ? sliceBytes * (tallest + chunkLayers + 6) : 0;
+  plan.windowBytes = simplify ? sliceBytes * (tallest + chunkLayers + 8) : 0;
   plan.glueBytes = static_cast<int64_t>(total * (simplify ? kGluedFraction : 1.0) * kGluedTriangleBytes);
   plan.wholeDomainBytes = simplify ? sliceBytes * (d.nz + 2) : 0;
   return plan;
@@ -426,21 +431,42 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
     if (coordinator && !shareRun) openedStore.emplace(work / "facets.lmdb");
     if (!facetsDone && (shareRun || cluster.distributed())) {
       const auto unitsStart = Clock::now();
-      const std::vector<FacetUnit> units = facetUnits(index, header, chunkLayers);
+      const int64_t facetCount = static_cast<int64_t>(index.entries.size());
+      FacetUnitOptions unitOptions;
+      unitOptions.slabLayers = chunkLayers;
+      unitOptions.targetUnits = kFacetUnitsPerProcess * (shareRun ? options.shares : cluster.size());
+      std::vector<FacetUnit> units;
       std::vector<int64_t> pending;
+      FacetImportStats earlier;
       if (shareRun) {
+        std::vector<int64_t> all(static_cast<size_t>(facetCount));
+        std::iota(all.begin(), all.end(), int64_t{0});
+        units = facetUnits(index, header, all, unitOptions);
         std::vector<double> costs;
         for (const FacetUnit& unit : units) costs.push_back(unit.cost);
         for (int64_t u : shareOfUnits(costs, options.share, options.shares)) {
-          if (!fs::exists(facetUnitPath(work, units[u].chunk))) pending.push_back(u);
+          if (!fs::exists(facetUnitPath(work, units[static_cast<size_t>(u)]))) pending.push_back(u);
         }
-      } else if (coordinator) {
-        for (size_t u = 0; u < units.size(); ++u) {
-          if (fs::exists(facetUnitPath(work, units[u].chunk))) continue;
-          const bool stored = std::all_of(units[u].facets.begin(), units[u].facets.end(),
-                                          [&](int64_t f) { return openedStore->contains(f); });
-          if (!stored) pending.push_back(static_cast<int64_t>(u));
+      } else {
+        // Rank 0 first takes in what earlier runs left (any grouping); the
+        // facets still missing are grouped for this job, on every rank alike.
+        std::string missing;
+        if (coordinator) {
+          earlier = importFacetUnits(work, facetCount, *openedStore);
+          std::vector<uint8_t> stored(static_cast<size_t>(facetCount), 0);
+          for (int64_t id : openedStore->ids()) {
+            if (id >= 0 && id < facetCount) stored[static_cast<size_t>(id)] = 1;
+          }
+          for (int64_t f = 0; f < facetCount; ++f) {
+            if (!stored[static_cast<size_t>(f)]) missing.append(reinterpret_cast<const char*>(&f), sizeof f);
+          }
         }
+        missing = cluster.broadcast(missing);
+        std::vector<int64_t> left(missing.size() / sizeof(int64_t));
+        std::memcpy(left.data(), missing.data(), left.size() * sizeof(int64_t));
+        units = facetUnits(index, header, left, unitOptions);
+        pending.resize(units.size());
+        std::iota(pending.begin(), pending.end(), int64_t{0});
       }
       const UnitRunStats ran = runFacetUnits(cluster, *volume, index, units, pending, work, facetOptions,
                                              [&] { checkpoint(); });
@@ -455,15 +481,20 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
       }
       const double unitSeconds = since(unitsStart);
       const auto importStart = Clock::now();
-      const FacetImportStats imported = importFacetUnits(work, units, *openedStore);
+      const FacetImportStats imported = importFacetUnits(work, facetCount, *openedStore);
       releaseFileMappings(facetData);
       FacetStageStats facetStats = imported.facets;
+      facetStats.midpointTriangles += earlier.facets.midpointTriangles;
+      facetStats.outputTriangles += earlier.facets.outputTriangles;
+      facetStats.hookTriangles += earlier.facets.hookTriangles;
+      facetStats.collapses += earlier.facets.collapses;
       facetStats.facets = static_cast<int64_t>(index.entries.size());
       facetStats.seconds = since(unitsStart);
       json details = facetDetails(facetStats);
       details["ranks"] = cluster.size();
       details["units"] = units.size();
       details["units_run"] = ran.units;
+      details["units_from_earlier_runs"] = earlier.units;
       details["unit_seconds"] = imported.unitSeconds;
       details["unit_ranks"] = imported.unitRanks;
       details["units_seconds"] = unitSeconds;  // wall time of the hand-out, all ranks
@@ -483,7 +514,7 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
     if (!manifest.done("facets")) {
       // Units left by a distributed run or a job array's shares first.
       FacetImportStats imported;
-      if (fs::exists(work / "units")) imported = importFacetUnits(work, facetUnits(index, header, chunkLayers), store);
+      if (fs::exists(work / "units")) imported = importFacetUnits(work, static_cast<int64_t>(index.entries.size()), store);
       FacetStageStats facetStats = runFacetStage(*volume, index, store, facetOptions, progress);
       facetStats.midpointTriangles += imported.facets.midpointTriangles;
       facetStats.outputTriangles += imported.facets.outputTriangles;

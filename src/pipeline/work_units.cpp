@@ -55,8 +55,8 @@ fs::path gapUnitPath(const fs::path& work, const GapUnit& unit) {
   return work / "units" / fmt::format("gap-{}-{}.bin", unit.lowerSlice, unit.upperSlice);
 }
 
-fs::path facetUnitPath(const fs::path& work, int64_t chunk) {
-  return work / "units" / fmt::format("facets-{}.bin", chunk);
+fs::path facetUnitPath(const fs::path& work, const FacetUnit& unit) {
+  return work / "units" / fmt::format("facets-{:016x}.bin", unit.key());
 }
 
 void writeGapUnit(const fs::path& path, const SolvedGap& solved) {
@@ -127,8 +127,9 @@ void readGapUnit(const fs::path& path, Gap& gap, PottsGapResult& potts) {
 
 void writeFacetUnit(const fs::path& path, const FacetUnitFile& unit) {
   std::vector<uint8_t> bytes;
+  bytes.reserve(4096);  // also keeps gcc 12 from a false -Warray-bounds on the small appends
   append(bytes, kFacetMagic, 8);
-  put(bytes, unit.chunk);
+  put(bytes, unit.key);
   put(bytes, static_cast<int32_t>(unit.rank));
   put(bytes, unit.result.collapses);
   for (double seconds :
@@ -152,7 +153,7 @@ FacetUnitFile readFacetUnit(const fs::path& path) {
   Reader reader(bytes, name.c_str());
   checkMagic(reader, kFacetMagic, path);
   FacetUnitFile unit;
-  unit.chunk = reader.value<int64_t>();
+  unit.key = reader.value<uint64_t>();
   unit.rank = reader.value<int32_t>();
   unit.result.collapses = reader.value<int64_t>();
   unit.result.extractSeconds = reader.value<double>();
@@ -222,33 +223,32 @@ UnitRunStats runFacetUnits(const Cluster& cluster, VolumeReader& volume, const F
   stats.here = handOutUnits(cluster, pending, costs, [&](int64_t u) {
     const FacetUnit& unit = units[static_cast<size_t>(u)];
     FacetUnitFile file;
-    file.chunk = unit.chunk;
+    file.key = unit.key();
     file.rank = cluster.rank();
     file.result = computeFacetUnit(volume, index, unit, options);
-    writeFacetUnit(facetUnitPath(work, unit.chunk), file);
+    writeFacetUnit(facetUnitPath(work, unit), file);
     if (afterUnit) afterUnit();
   });
   return stats;
 }
 
-FacetImportStats importFacetUnits(const fs::path& work, std::span<const FacetUnit> units,
-                                  FacetStore& store) {
+FacetImportStats importFacetUnits(const fs::path& work, int64_t facetCount, FacetStore& store) {
   FacetImportStats stats;
-  for (const FacetUnit& unit : units) {
-    const fs::path path = facetUnitPath(work, unit.chunk);
-    if (!fs::exists(path)) continue;
+  std::vector<fs::path> files;
+  std::error_code error;
+  for (const auto& entry : fs::directory_iterator(work / "units", error)) {
+    const std::string name = entry.path().filename().string();
+    if (name.starts_with("facets-") && name.ends_with(".bin")) files.push_back(entry.path());
+  }
+  std::sort(files.begin(), files.end());
+  for (const fs::path& path : files) {
     FacetUnitFile file = readFacetUnit(path);
-    if (file.chunk != unit.chunk || file.result.records.size() != unit.facets.size()) {
-      throw InputError(fmt::format("{}: holds {} facets of chunk {}, expected {} of chunk {}",
-                                   path.string(), file.result.records.size(), file.chunk,
-                                   unit.facets.size(), unit.chunk));
-    }
     std::vector<std::pair<int64_t, const FacetRecord*>> entries;
-    for (size_t i = 0; i < file.result.records.size(); ++i) {
-      const auto& [facetId, record] = file.result.records[i];
-      if (facetId != unit.facets[i]) {
-        throw InputError(fmt::format("{}: record {} is facet {}, expected {}", path.string(), i,
-                                     facetId, unit.facets[i]));
+    for (const auto& [facetId, record] : file.result.records) {
+      if (facetId < 0 || facetId >= facetCount) {
+        throw InputError(fmt::format("{}: holds facet {}, but the index has {} facets: the work folder belongs to "
+                                     "another volume",
+                                     path.string(), facetId, facetCount));
       }
       entries.emplace_back(facetId, &record);
       stats.facets.midpointTriangles += record.inputTriangles;
@@ -264,9 +264,7 @@ FacetImportStats importFacetUnits(const fs::path& work, std::span<const FacetUni
     stats.unitSeconds.push_back(file.result.seconds);
     stats.unitRanks.push_back(file.rank);
     ++stats.units;
-    std::error_code error;
-    fs::remove(path,
-               error);  // the store holds it now; a leftover file is imported again, harmlessly
+    fs::remove(path, error);  // the store holds it now; a leftover file is imported again, harmlessly
   }
   return stats;
 }

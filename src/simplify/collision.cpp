@@ -218,6 +218,35 @@ DomainLabels DomainLabels::fromVolumeBox(VolumeReader& volume, const std::array<
   return domain;
 }
 
+DomainLabels DomainLabels::crop(const std::array<int64_t, 3>& begin, const std::array<int64_t, 3>& end) const {
+  const std::array<int64_t, 3> n{header_.dims.nx, header_.dims.ny, header_.dims.nz};
+  VolumeHeader header = header_;
+  std::array<int64_t, 3> size{};
+  for (int a = 0; a < 3; ++a) {
+    if (begin[a] < 0 || begin[a] >= end[a] || end[a] > n[a]) {
+      throw ConfigError(fmt::format("simplify: crop [{}, {}) on axis {} is not within 0..{}", begin[a], end[a], a, n[a]));
+    }
+    size[a] = end[a] - begin[a];
+    header.origin[a] = header_.origin[a] + header_.spacing[a] * static_cast<double>(begin[a]);
+  }
+  header.dims.nx = size[0];
+  header.dims.ny = size[1];
+  header.dims.nz = size[2];
+  DomainLabels domain(header);
+  for (int a = 0; a < 3; ++a) {
+    // Inside: the box's own cubes; at a face of this domain: its state there.
+    domain.cubeBegin_[a] = std::max(cubeBegin_[a], begin[a] == 0 ? int64_t{-1} : begin[a]) - begin[a];
+    domain.cubeEnd_[a] = std::min(cubeEnd_[a], end[a] == n[a] ? n[a] : end[a] - 1) - begin[a];
+  }
+  for (int64_t z = 0; z < size[2]; ++z) {
+    for (int64_t y = 0; y < size[1]; ++y) {
+      const int32_t* from = labels_.data() + offset(begin[0], begin[1] + y, begin[2] + z);
+      std::copy_n(from, size[0], domain.labels_.data() + domain.offset(0, y, z));
+    }
+  }
+  return domain;
+}
+
 void DomainLabels::setSlice(int64_t z, std::span<const int32_t> labels) {
   const Dims& d = header_.dims;
   if (z < 0 || z >= d.nz || static_cast<int64_t>(labels.size()) != d.sliceVoxels()) {

@@ -164,6 +164,60 @@ void expectStatsConsistent(const ExtractResult& result) {
   EXPECT_EQ(s.tetVertices, s.tetrahedra[4]);
 }
 
+// Distributed facet units mesh a rect of cubes (issue 8): exactly the whole
+// mesh's triangles from those cubes, in the same order, with the same ids.
+TEST(MidpointSurface, ACubeRectGivesTheWholeMeshsTrianglesOfItsCubesInOrder) {
+  MemoryVolume volume = testing::synthVolume(SynthShape::kVoronoi, {14, 12, 6}, 9, 3);
+  ExtractOptions layers;
+  layers.layerBegin = 2;
+  layers.layerEnd = 5;
+  const ExtractResult whole = extractMidpointSurface(volume, layers);
+  ExtractOptions rect = layers;
+  rect.cubeRect = std::array<int64_t, 4>{3, -1, 9, 7};
+  const ExtractResult part = extractMidpointSurface(volume, rect);
+  // A triangle lies in its cube: its centroid is within the cube's span.
+  auto centroid = [](const SurfaceMesh& mesh, size_t t, int axis) {
+    double sum = 0;
+    for (int c = 0; c < 3; ++c) sum += mesh.vertices[mesh.triangles[t][c]][axis];
+    return sum / 3.0;
+  };
+  auto key = [](const SurfaceMesh& mesh, size_t t) {
+    return std::array<uint64_t, 5>{mesh.vertexIds[mesh.triangles[t][0]], mesh.vertexIds[mesh.triangles[t][1]],
+                                   mesh.vertexIds[mesh.triangles[t][2]],
+                                   static_cast<uint64_t>(static_cast<uint32_t>(mesh.triangleLabels[t][0])),
+                                   static_cast<uint64_t>(static_cast<uint32_t>(mesh.triangleLabels[t][1]))};
+  };
+  // Cubes x in [3, 9), y in [-1, 7) span x in [3, 10], y in [-1, 8].
+  std::vector<std::array<uint64_t, 5>> got;
+  for (size_t t = 0; t < part.mesh.triangles.size(); ++t) {
+    got.push_back(key(part.mesh, t));
+    EXPECT_GE(centroid(part.mesh, t, 0), 3.0);
+    EXPECT_LE(centroid(part.mesh, t, 0), 10.0);
+    EXPECT_LE(centroid(part.mesh, t, 1), 8.0);
+  }
+  // In the whole mesh's order (a subsequence of it), and nothing of the
+  // rect's interior is missing.
+  size_t next = 0, inside = 0;
+  for (size_t t = 0; t < whole.mesh.triangles.size(); ++t) {
+    const double x = centroid(whole.mesh, t, 0), y = centroid(whole.mesh, t, 1);
+    const bool strictlyInside = x > 3.0 && x < 9.0 && y < 7.0;
+    if (next < got.size() && got[next] == key(whole.mesh, t)) {
+      ++next;
+      inside += strictlyInside;
+    } else {
+      EXPECT_FALSE(strictlyInside) << "triangle " << t << " missing";
+    }
+  }
+  EXPECT_EQ(next, got.size());
+  EXPECT_GT(inside, 100u);
+  EXPECT_LT(got.size(), whole.mesh.triangles.size());
+  for (size_t v = 0; v < part.mesh.vertices.size(); ++v) {
+    EXPECT_EQ(part.mesh.vertices[v], SurfaceVertexLattice(volume.header()).world(part.mesh.vertexIds[v]));
+  }
+  rect.cubeRect = std::array<int64_t, 4>{3, -2, 9, 7};
+  EXPECT_THROW(extractMidpointSurface(volume, rect), ConfigError);
+}
+
 TEST(MidpointSurface, SingleVoxelInVoidIsAClosedShellOfThirtyTwoTriangles) {
   // Voxel (0,0,0) is even: it is a corner of the central tetrahedron and of
   // three corner tetrahedra in each of its 8 cubes, 32 tetrahedra with one

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <map>
+#include <numeric>
 #include <set>
 
 #include "grainmesh/extract/midpoint_surface.hpp"
@@ -133,10 +134,9 @@ TEST(FacetStage, StoredFacetsAreSkippedOnAResumedRun) {
   EXPECT_EQ(triangleKeys(glued), triangleKeys(extractMidpointSurface(volume).mesh));
 }
 
-// Distributed runs compute the sweep's batches as units (issue 8): the
-// units cover every facet once, and each gives the sweep's records byte for
-// byte (same triangle order, same window, same simplification).
-TEST(FacetStage, UnitsComputedAloneGiveTheSweepsRecordsByteForByte) {
+// Distributed runs compute facets in units of any grouping (issue 8): each
+// facet's record is the sweep's byte for byte, whatever else is in its unit.
+TEST(FacetStage, UnitsOfAnyGroupingGiveTheSweepsRecordsByteForByte) {
   MemoryVolume volume = voronoi({22, 20, 14}, 12, 6);
   const FacetIndex index = buildFacetIndex(volume);
   testing::ScratchDir scratch;
@@ -144,28 +144,45 @@ TEST(FacetStage, UnitsComputedAloneGiveTheSweepsRecordsByteForByte) {
   FacetStageOptions options;
   options.chunkLayers = 3;
   runFacetStage(volume, index, store, options);
-  const std::vector<FacetUnit> units = facetUnits(index, volume.header(), options.chunkLayers);
-  ASSERT_GE(units.size(), 4u);
-  std::vector<int> covered(index.entries.size(), 0);
-  int64_t collapses = 0;
-  for (const FacetUnit& unit : units) {
-    EXPECT_GT(unit.cost, 0.0);
-    for (int64_t f : unit.facets) {
-      ++covered[static_cast<size_t>(f)];
-      EXPECT_EQ(index.entries[f].lastLayer() / options.chunkLayers, unit.chunk);
+  std::vector<int64_t> all(index.entries.size());
+  std::iota(all.begin(), all.end(), int64_t{0});
+  for (int64_t targetUnits : {int64_t{0}, int64_t{5}}) {
+    FacetUnitOptions unitOptions;
+    unitOptions.targetUnits = targetUnits;
+    unitOptions.slabLayers = 4;
+    const std::vector<FacetUnit> units = facetUnits(index, volume.header(), all, unitOptions);
+    if (targetUnits == 0) {
+      EXPECT_EQ(units.size(), all.size());  // one facet each
+    } else {
+      EXPECT_GE(units.size(), 5u);
     }
-    const FacetUnitResult result = computeFacetUnit(volume, index, unit, options);
-    ASSERT_EQ(result.records.size(), unit.facets.size());
-    collapses += result.collapses;
-    for (const auto& [facetId, record] : result.records) {
-      const std::optional<FacetRecord> swept = store.get(facetId);
-      ASSERT_TRUE(swept.has_value());
-      EXPECT_EQ(encodeFacetRecord(record), encodeFacetRecord(*swept)) << "facet " << facetId;
+    std::vector<int> covered(index.entries.size(), 0);
+    int64_t collapses = 0;
+    for (const FacetUnit& unit : units) {
+      EXPECT_GT(unit.cost, 0.0);
+      for (int64_t f : unit.facets) {
+        ++covered[static_cast<size_t>(f)];
+        EXPECT_EQ(index.entries[f].lastLayer() / 4, index.entries[unit.facets.front()].lastLayer() / 4);
+        EXPECT_LE(unit.cubeRect[0], index.entries[f].cubeMin[0]);
+        EXPECT_GT(unit.cubeRect[3], index.entries[f].cubeMax[1]);
+      }
+      const FacetUnitResult result = computeFacetUnit(volume, index, unit, options);
+      ASSERT_EQ(result.records.size(), unit.facets.size());
+      collapses += result.collapses;
+      for (const auto& [facetId, record] : result.records) {
+        const std::optional<FacetRecord> swept = store.get(facetId);
+        ASSERT_TRUE(swept.has_value());
+        EXPECT_EQ(encodeFacetRecord(record), encodeFacetRecord(*swept)) << "facet " << facetId;
+      }
     }
+    EXPECT_EQ(covered, std::vector<int>(index.entries.size(), 1));
+    EXPECT_GT(collapses, 0);
   }
-  EXPECT_EQ(covered, std::vector<int>(index.entries.size(), 1));
-  EXPECT_GT(collapses, 0);
-  EXPECT_THROW(facetUnits(index, volume.header(), 0), ConfigError);
+  // The unit key names the grouping: another grouping, another file.
+  FacetUnit one, two;
+  one.facets = {1, 2};
+  two.facets = {1, 3};
+  EXPECT_NE(one.key(), two.key());
 }
 
 }  // namespace

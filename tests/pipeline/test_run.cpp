@@ -182,7 +182,10 @@ TEST_F(RunCli, MpiThreeRanksGiveTheSingleProcessOutputs) {
   const std::vector<int> unitRanks = facets["unit_ranks"];
   EXPECT_GE(std::set<int>(unitRanks.begin(), unitRanks.end()).size(), 2u) << facets.dump();
   EXPECT_TRUE(report["stages"]["verify"]["passed"].get<bool>());
-  EXPECT_FALSE(fs::exists(scratch / "mpi" / "work" / "units" / "facets-0.bin"));  // imported, removed
+  for (const auto& entry : fs::directory_iterator(scratch / "mpi" / "work" / "units")) {
+    EXPECT_FALSE(entry.path().filename().string().starts_with("facets-")) << entry.path();  // imported, removed
+  }
+  EXPECT_GT(facets["units"].get<int>(), 9);  // finer than the facet stage's chunks
   expectSameOutputs(scratch / "mpi", scratch / "reference");
 }
 
@@ -222,7 +225,7 @@ TEST_F(RunCli, MpiRankKilledMidRunThenResumeGivesTheSingleProcessOutputs) {
       runCli("-q --no-progress run " + crashed.string() + " --set simplify.chunk_layers=1 --resume", mpirun(3));
   ASSERT_EQ(resumed.exitCode, 0) << resumed.output;
   const nlohmann::json facets = readJson(scratch / "killed" / "report.json")["stages"]["facets"];
-  EXPECT_LT(facets["units_run"].get<int>(), facets["units"].get<int>()) << facets.dump();  // finished units kept
+  EXPECT_GT(facets["units_from_earlier_runs"].get<int>(), 0) << facets.dump();  // finished units kept
   expectSameOutputs(scratch / "killed", scratch / "reference");
 }
 

@@ -2,6 +2,8 @@
 // shares and the import into the facet store.
 #include <gtest/gtest.h>
 
+#include <fmt/format.h>
+
 #include <fstream>
 #include <numeric>
 
@@ -40,9 +42,15 @@ TEST(WorkUnits, AGapUnitRoundTripsAndRefusesAnotherGap) {
   EXPECT_THROW(readGapUnit(path, read, potts), InputError);
 }
 
+FacetUnit sampleUnit() {
+  FacetUnit unit;
+  unit.facets = {3, 5};
+  return unit;
+}
+
 FacetUnitFile sampleFacetUnit() {
   FacetUnitFile unit;
-  unit.chunk = 7;
+  unit.key = sampleUnit().key();
   unit.rank = 2;
   FacetRecord record;
   record.mesh.vertices = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}};
@@ -61,11 +69,11 @@ FacetUnitFile sampleFacetUnit() {
 TEST(WorkUnits, AFacetUnitRoundTripsAndACorruptOneIsAnInputError) {
   testing::ScratchDir scratch;
   const FacetUnitFile unit = sampleFacetUnit();
-  const fs::path path = facetUnitPath(scratch.path(), unit.chunk);
-  EXPECT_EQ(path.filename(), "facets-7.bin");
+  const fs::path path = facetUnitPath(scratch.path(), sampleUnit());
+  EXPECT_EQ(path.filename(), fmt::format("facets-{:016x}.bin", sampleUnit().key()));
   writeFacetUnit(path, unit);
   const FacetUnitFile read = readFacetUnit(path);
-  EXPECT_EQ(read.chunk, 7);
+  EXPECT_EQ(read.key, sampleUnit().key());
   EXPECT_EQ(read.rank, 2);
   EXPECT_EQ(read.result.collapses, 4);
   EXPECT_DOUBLE_EQ(read.result.seconds, 0.25);
@@ -102,30 +110,22 @@ TEST(WorkUnits, SharesSplitTheUnitsOnceEachWithBalancedCost) {
   EXPECT_THROW(shareOfUnits(costs, 0, 0), ConfigError);
 }
 
-TEST(WorkUnits, ImportMovesUnitFilesIntoTheStoreAndChecksThem) {
+TEST(WorkUnits, ImportMovesEveryUnitFileIntoTheStoreAndChecksIds) {
   testing::ScratchDir scratch;
   const FacetUnitFile unit = sampleFacetUnit();
-  writeFacetUnit(facetUnitPath(scratch.path(), unit.chunk), unit);
-  FacetUnit expected;
-  expected.chunk = 7;
-  expected.facets = {3, 5};
-  FacetUnit absent;
-  absent.chunk = 8;
-  absent.facets = {6};
+  writeFacetUnit(facetUnitPath(scratch.path(), sampleUnit()), unit);
   FacetStore store(scratch / "store");
-  const FacetImportStats stats =
-      importFacetUnits(scratch.path(), std::vector<FacetUnit>{expected, absent}, store);
+  const FacetImportStats stats = importFacetUnits(scratch.path(), 6, store);
   EXPECT_EQ(stats.units, 1);
   EXPECT_EQ(stats.unitRanks, std::vector<int>{2});
   EXPECT_EQ(stats.facets.midpointTriangles, 9);
   EXPECT_EQ(stats.facets.hookTriangles, 1);
   EXPECT_EQ(store.ids(), (std::vector<int64_t>{3, 5}));
-  EXPECT_FALSE(fs::exists(facetUnitPath(scratch.path(), 7)));
-  // A unit file that does not hold the unit's facets is refused.
-  writeFacetUnit(facetUnitPath(scratch.path(), 7), unit);
-  expected.facets = {3, 4};
-  EXPECT_THROW(importFacetUnits(scratch.path(), std::vector<FacetUnit>{expected}, store),
-               InputError);
+  EXPECT_FALSE(fs::exists(facetUnitPath(scratch.path(), sampleUnit())));
+  EXPECT_EQ(importFacetUnits(scratch.path(), 6, store).units, 0);  // nothing left
+  // A facet id the index does not have: another volume's work folder.
+  writeFacetUnit(facetUnitPath(scratch.path(), sampleUnit()), unit);
+  EXPECT_THROW(importFacetUnits(scratch.path(), 5, store), InputError);
 }
 
 }  // namespace

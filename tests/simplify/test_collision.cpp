@@ -89,6 +89,38 @@ TEST(DomainLabels, PartialDomainsRefuseUnknownSlices) {
   EXPECT_EQ(scratch.counters.refusedOutside, 1);
 }
 
+// Facets are simplified against crops of a slice window (issue 8): a crop
+// is the same domain as the box read from the volume, and where it meets the
+// window's unknown border it stays unknown.
+TEST(DomainLabels, CropEqualsTheBoxReadFromTheVolumeAndKeepsUnknownFaces) {
+  std::vector<int32_t> labels(5 * 4 * 6);
+  for (size_t i = 0; i < labels.size(); ++i) labels[i] = static_cast<int32_t>(i * 7 % 5);
+  MemoryVolume volume = makeVolume(5, 4, 6, labels);
+  const DomainLabels whole = domainOf(volume);
+  for (const auto& [begin, end] : std::vector<std::pair<std::array<int64_t, 3>, std::array<int64_t, 3>>>{
+           {{0, 0, 0}, {5, 4, 6}}, {{1, 0, 2}, {4, 3, 6}}, {{0, 1, 1}, {2, 4, 3}}}) {
+    const DomainLabels crop = whole.crop(begin, end);
+    const DomainLabels read = DomainLabels::fromVolumeBox(volume, begin, end);
+    EXPECT_EQ(crop.cubeBegin(), read.cubeBegin());
+    EXPECT_EQ(crop.cubeEnd(), read.cubeEnd());
+    EXPECT_EQ(crop.header().origin, read.header().origin);
+    const Dims d = crop.dims();
+    for (int64_t z = -1; z <= d.nz; ++z)
+      for (int64_t y = -1; y <= d.ny; ++y)
+        for (int64_t x = -1; x <= d.nx; ++x) ASSERT_EQ(crop.label(x, y, z), read.label(x, y, z)) << x << y << z;
+  }
+  // A window of slices 2..5 whose lower slice is its unknown border.
+  VolumeHeader header = volume.header();
+  header.dims.nz = 4;
+  DomainLabels window(header, 1, 4);
+  const DomainLabels atBorder = window.crop({0, 0, 0}, {5, 4, 2});
+  EXPECT_EQ(atBorder.cubeBegin()[2], 1);  // still unknown below slice 1
+  const DomainLabels inside = window.crop({0, 0, 1}, {5, 4, 3});
+  EXPECT_EQ(inside.cubeBegin()[2], 0);
+  EXPECT_EQ(inside.cubeEnd()[2], 1);
+  EXPECT_THROW(window.crop({0, 0, 0}, {6, 4, 2}), ConfigError);
+}
+
 TEST(InteriorElements, VoxelCentreIsForbidden) {
   MemoryVolume volume = makeVolume(2, 1, 1, {0, 1});
   const DomainLabels domain = domainOf(volume);

@@ -19,6 +19,7 @@
 // vertices. Every other mesh edge has exactly two triangles of one pair.
 #include <array>
 #include <cstdint>
+#include <optional>
 
 #include "grainmesh/io/volume_io.hpp"
 #include "grainmesh/mesh/surface_mesh.hpp"
@@ -31,6 +32,11 @@ struct ExtractOptions {
   // (all). A range reads only voxel slices layerBegin-1 .. layerEnd-1.
   int64_t layerBegin = 0;
   int64_t layerEnd = -1;
+  // Only the cubes whose min corner (x, y) lies in [x0, x1) x [y0, y1)
+  // ({x0, y0, x1, y1}, within -1..n; empty: all). Triangles come in the same
+  // order as in the whole layer's mesh, so a facet meshed through a rect
+  // holding its cubes gets its triangles in the same order.
+  std::optional<std::array<int64_t, 4>> cubeRect{};
   // Layers in flight at once (each holds two slices and its triangles);
   // 0 = twice the TBB concurrency.
   int inFlightLayers = 0;

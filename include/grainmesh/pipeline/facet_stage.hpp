@@ -8,7 +8,9 @@
 // Only the open facets and one window of slices are ever in memory.
 // The glue pass joins the stored facets through their shared vertex ids (the
 // hooks of the facets meeting at a triple line share its vertices exactly).
+#include <array>
 #include <cstdint>
+#include <span>
 #include <functional>
 #include <utility>
 #include <vector>
@@ -50,20 +52,28 @@ bool isTripleLineVertex(const VolumeHeader& header, uint64_t vertexId);
 FacetStageStats runFacetStage(VolumeReader& volume, const FacetIndex& index, FacetStore& store,
                               const FacetStageOptions& options, ProgressSink& progress = nullProgress());
 
-// The stage's units of work for distributed runs (issue 8). Unit c is the
-// batch of facets whose last cube layer lies in [c, c + 1) * chunkLayers:
-// exactly the batch the sweep of runFacetStage simplifies after its chunk c,
-// against the same window, so computeFacetUnit gives the sweep's records
-// byte for byte wherever it runs.
+// The stage's units of work for distributed runs (issue 8): any set of
+// facets. A facet's record depends on the facet alone (its triangles come in
+// the whole extraction's order; it is simplified against a crop of the labels
+// around its own cubes), so computeFacetUnit gives the sweep's records byte
+// for byte for any grouping.
 struct FacetUnit {
-  int64_t chunk = 0;
   std::vector<int64_t> facets;            // ascending ids
   int64_t firstLayer = 0, lastLayer = 0;  // cube layers the facets span
+  std::array<int64_t, 4> cubeRect{};      // x0, y0, x1, y1 of their cubes' min corners
   double cost = 0;                        // estimate: triangles plus voxels to extract
+  uint64_t key() const;                   // hash of the ids (names the unit's file)
 };
 
-// Every non-empty unit, ascending chunk. Throws ConfigError for chunkLayers < 1.
-std::vector<FacetUnit> facetUnits(const FacetIndex& index, const VolumeHeader& header, int64_t chunkLayers);
+struct FacetUnitOptions {
+  int64_t targetUnits = 0;  // about this many units of equal cost (0: one facet each)
+  int64_t slabLayers = 8;   // a unit's facets end in one slab of this many cube layers
+};
+
+// Groups `facets` into compact units (facets ending in the same slab, close
+// in x). Deterministic: every rank or share computes the same units.
+std::vector<FacetUnit> facetUnits(const FacetIndex& index, const VolumeHeader& header, std::span<const int64_t> facets,
+                                  const FacetUnitOptions& options);
 
 struct FacetUnitResult {
   std::vector<std::pair<int64_t, FacetRecord>> records;  // ascending facet id
@@ -71,8 +81,8 @@ struct FacetUnitResult {
   double extractSeconds = 0, simplifySeconds = 0, seconds = 0;
 };
 
-// Extracts the unit's layers (the sweep's chunks from the one holding its
-// first layer) and simplifies its facets; options.checkpoint is not called.
+// Extracts the unit's cubes (its layers within its rect) and simplifies its
+// facets; options.checkpoint is not called.
 FacetUnitResult computeFacetUnit(VolumeReader& volume, const FacetIndex& index, const FacetUnit& unit,
                                  const FacetStageOptions& options);
 

@@ -21,9 +21,9 @@
 
 namespace grainmesh {
 
-// work/units/gap-<lower>-<upper>.bin and work/units/facets-<chunk>.bin.
+// work/units/gap-<lower>-<upper>.bin and work/units/facets-<key, 16 hex>.bin.
 std::filesystem::path gapUnitPath(const std::filesystem::path& work, const GapUnit& unit);
-std::filesystem::path facetUnitPath(const std::filesystem::path& work, int64_t chunk);
+std::filesystem::path facetUnitPath(const std::filesystem::path& work, const FacetUnit& unit);
 
 // A solved gap: its unknown slices and Potts statistics. Written atomically;
 // throws ResourceError when the write fails.
@@ -34,7 +34,7 @@ void writeGapUnit(const std::filesystem::path& path, const SolvedGap& solved);
 void readGapUnit(const std::filesystem::path& path, Gap& gap, PottsGapResult& potts);
 
 struct FacetUnitFile {
-  int64_t chunk = 0;
+  uint64_t key = 0;  // FacetUnit::key of the unit
   int rank = 0;  // the rank that ran it
   FacetUnitResult result;
 };
@@ -69,13 +69,14 @@ UnitRunStats runFacetUnits(const Cluster& cluster, VolumeReader& volume, const F
 struct FacetImportStats {
   int64_t units = 0;
   FacetStageStats facets;           // summed over the imported units
-  std::vector<double> unitSeconds;  // per imported unit, ascending chunk
+  std::vector<double> unitSeconds;  // per imported unit, in file name order
   std::vector<int> unitRanks;
 };
 
-// Moves every facet unit file of `units` into the store (one transaction per
-// unit, ascending chunk) and removes the file.
-FacetImportStats importFacetUnits(const std::filesystem::path& work,
-                                  std::span<const FacetUnit> units, FacetStore& store);
+// Moves every facet unit file in work/units into the store (one transaction
+// per file, in file name order) and removes it. Any grouping is welcome: a
+// record is one facet's. Throws InputError for a corrupt file or a facet id
+// outside 0..facetCount-1.
+FacetImportStats importFacetUnits(const std::filesystem::path& work, int64_t facetCount, FacetStore& store);
 
 }  // namespace grainmesh

@@ -51,6 +51,13 @@ class DomainLabels {
   static DomainLabels fromVolumeBox(VolumeReader& volume, const std::array<int64_t, 3>& begin,
                                     const std::array<int64_t, 3>& end);
 
+  // The voxel box [begin, end) of this domain (its own voxel indices) as a
+  // domain of its own, like fromVolumeBox: cubes reaching beyond the box are
+  // unknown, except where the box touches this domain's faces, which keep
+  // their state (known void padding or unknown). Throws ConfigError for a box
+  // outside the domain.
+  DomainLabels crop(const std::array<int64_t, 3>& begin, const std::array<int64_t, 3>& end) const;
+
   // Copies voxel slice z (nx*ny labels, x fastest).
   void setSlice(int64_t z, std::span<const int32_t> labels);
 
