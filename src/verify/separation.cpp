@@ -343,7 +343,6 @@ struct Lattice {
 // Bits of the blocked-edge flags of a voxel: bit k (0..2) when the lattice
 // segment to the next voxel along axis k meets a triangle, bit k + 3 for the
 // segment to the previous one.
-constexpr uint8_t kBlockedMask = 0x3f;
 
 // Marks the lattice segments that non-degenerate triangle `t` meets (closed
 // segment against closed triangle, exact) in `flags`, the voxels of slices
@@ -376,12 +375,15 @@ void markBlockedSegments(const verify_detail::ExactSigns& signs, const SurfaceMe
     ++w[axis];
     set(w, static_cast<uint8_t>(1u << (axis + 3)));
   };
+  std::array<int64_t, 3> rangeLo{}, rangeHi{};
+  for (int k = 0; k < 3; ++k) lattice.pointRange(k, low[k], high[k], rangeLo[k], rangeHi[k]);
+  // The sides of lattice points, a dot product each unless near the plane.
+  TrianglePlane plane(A, B, C);
+  signs.preparePlane(plane);
   for (int a = 0; a < 3; ++a) {
     const int b = (a + 1) % 3, c = (a + 2) % 3;
-    int64_t bLo, bHi, cLo, cHi, aLo, aHi;
-    lattice.pointRange(b, low[b], high[b], bLo, bHi);
-    lattice.pointRange(c, low[c], high[c], cLo, cHi);
-    lattice.pointRange(a, low[a], high[a], aLo, aHi);
+    int64_t bLo = rangeLo[b], bHi = rangeHi[b], cLo = rangeLo[c], cHi = rangeHi[c];
+    const int64_t aLo = rangeLo[a], aHi = rangeHi[a];
     // Segments [i, i + 1] along a; along z only those with an end in the slab.
     int64_t iLo = std::max(aLo - 1, lattice.begin[a]), iHi = std::min(aHi, lattice.end[a] - 2);
     if (a == 2) {
@@ -432,10 +434,10 @@ void markBlockedSegments(const verify_detail::ExactSigns& signs, const SurfaceMe
         // the line contains it iff its ends are not strictly on one side.
         Vec3 p = point;
         p[a] = lattice.centre(a, iLo);
-        int previous = signs.orient3dFast(A, B, C, p);
+        int previous = signs.side(plane, p);
         for (int64_t i = iLo; i <= iHi; ++i) {
           p[a] = lattice.centre(a, i + 1);
-          const int next = signs.orient3dFast(A, B, C, p);
+          const int next = signs.side(plane, p);
           if (previous == 0 || next == 0 || previous != next) {
             v[a] = i;
             mark(v, a);
@@ -567,6 +569,7 @@ SeparationStats checkSeparation(VolumeReader& volume, const SurfaceMesh& mesh, c
   std::vector<uint8_t> flags, castFlags;
   // The last slice of the previous slab (the -z neighbours of the first).
   std::vector<int32_t> previousSeen(static_cast<size_t>(sliceLength), kNotSeen), previousTriangle(previousSeen.size());
+  std::vector<int32_t> previousExpected(previousSeen.size(), kUnknownLabel);
   progress.begin("verify: voxel separation", zEnd - zBegin);
   for (int64_t z0 = zBegin, slabIndex = 0; z0 < zEnd; z0 += slab, ++slabIndex) {
     const int64_t z1 = std::min(zEnd, z0 + slab);
@@ -607,6 +610,21 @@ SeparationStats checkSeparation(VolumeReader& volume, const SurfaceMesh& mesh, c
       seenTriangle[index] = triangle;
       castFlags[index] = static_cast<uint8_t>(1 | (retries > 0 ? 2 : 0));
     };
+    // Whether the voxel may reach its -x, -y, -z neighbour by the lattice
+    // segment between them: the segment meets no triangle and the
+    // neighbour is checked (not unknown).
+    auto reachesBack = [&](size_t index, int64_t x, int64_t y, int64_t z, int axis) {
+      if ((flags[index] & (8u << axis)) != 0) return false;
+      switch (axis) {
+        case 0: return x > lattice.begin[0] && expected[index - 1] != kUnknownLabel;
+        case 1: return y > lattice.begin[1] && expected[index - static_cast<size_t>(rowLength)] != kUnknownLabel;
+        default:
+          if (z > z0) return expected[index - static_cast<size_t>(sliceLength)] != kUnknownLabel;
+          return z > zBegin && previousExpected[index] != kUnknownLabel;
+      }
+    };
+    // Voxels that reach none of them cast their own rays, in parallel over
+    // rows.
     const int64_t rows = (z1 - z0) * rowsPerSlice;
     tbb::parallel_for(tbb::blocked_range<int64_t>(0, rows, 4), [&](const auto& range) {
       RayScratch& scratch = scratches.local();
@@ -614,15 +632,19 @@ SeparationStats checkSeparation(VolumeReader& volume, const SurfaceMesh& mesh, c
         const int64_t z = z0 + row / rowsPerSlice, y = row % rowsPerSlice + lattice.begin[1];
         for (int64_t i = 0; i < rowLength; ++i) {
           const size_t index = static_cast<size_t>(row * rowLength + i);
-          if ((flags[index] & kBlockedMask) == 0 || expected[index] == kUnknownLabel) continue;
-          castRay(index, i + lattice.begin[0], y, z, scratch);
+          if (expected[index] == kUnknownLabel) continue;
+          const int64_t x = i + lattice.begin[0];
+          if (reachesBack(index, x, y, z, 0) || reachesBack(index, x, y, z, 1) || reachesBack(index, x, y, z, 2)) {
+            continue;
+          }
+          castRay(index, x, y, z, scratch);
         }
       }
     });
-    // Every other voxel is joined to a neighbour by a segment that meets no
-    // triangle, so a path from it through that neighbour's centre sees what
-    // the neighbour sees (the first of -x, -y, -z that saw a label; a ray of
-    // its own if none did). Sequential, in (z, y, x) order.
+    // Every other voxel is joined to a -x, -y or -z neighbour by a segment
+    // that meets no triangle, so a path from it through that neighbour's
+    // centre sees what the neighbour sees (the first such neighbour that saw
+    // a label; a ray of its own if none did). Sequential, in (z, y, x) order.
     RayScratch& scratch = scratches.local();
     for (int64_t z = z0; z < z1; ++z) {
       for (int64_t y = lattice.begin[1]; y < lattice.end[1]; ++y) {
@@ -636,16 +658,16 @@ SeparationStats checkSeparation(VolumeReader& volume, const SurfaceMesh& mesh, c
           }
           ++stats.checkedVoxels;
           if (castFlags[index] == 0) {
-            if (x > lattice.begin[0] && isLabel(seen[index - 1])) {
+            if (reachesBack(index, x, y, z, 0) && isLabel(seen[index - 1])) {
               seen[index] = seen[index - 1];
               seenTriangle[index] = seenTriangle[index - 1];
-            } else if (y > lattice.begin[1] && isLabel(seen[index - rowLength])) {
+            } else if (reachesBack(index, x, y, z, 1) && isLabel(seen[index - rowLength])) {
               seen[index] = seen[index - rowLength];
               seenTriangle[index] = seenTriangle[index - rowLength];
-            } else if (z > z0 && isLabel(seen[index - sliceLength])) {
+            } else if (z > z0 && reachesBack(index, x, y, z, 2) && isLabel(seen[index - sliceLength])) {
               seen[index] = seen[index - sliceLength];
               seenTriangle[index] = seenTriangle[index - sliceLength];
-            } else if (z == z0 && z > zBegin && isLabel(previousSeen[index])) {
+            } else if (z == z0 && reachesBack(index, x, y, z, 2) && isLabel(previousSeen[index])) {
               seen[index] = previousSeen[index];
               seenTriangle[index] = previousTriangle[index];
             } else {
@@ -668,6 +690,7 @@ SeparationStats checkSeparation(VolumeReader& volume, const SurfaceMesh& mesh, c
         }
       }
     }
+    std::copy_n(expected.data() + (z1 - 1 - z0) * sliceLength, sliceLength, previousExpected.data());
     std::copy_n(seen.data() + (z1 - 1 - z0) * sliceLength, sliceLength, previousSeen.data());
     std::copy_n(seenTriangle.data() + (z1 - 1 - z0) * sliceLength, sliceLength, previousTriangle.data());
     progress.update(z1 - zBegin);

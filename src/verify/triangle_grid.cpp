@@ -20,6 +20,15 @@ constexpr double kPadFraction = 1e-5;
 
 }  // namespace
 
+void TriangleGrid::paddedCellRange(const Vec3& low, const Vec3& high, std::array<int64_t, 3>& lowCell,
+                                   std::array<int64_t, 3>& highCell) const {
+  for (int k = 0; k < 3; ++k) {
+    const double pad = kPadFraction * cellSize_[k];
+    lowCell[k] = cellCoordinate(low[k] - pad, k);
+    highCell[k] = cellCoordinate(high[k] + pad, k);
+  }
+}
+
 void TriangleGrid::cellsOfTriangle(const SurfaceMesh& mesh, int32_t t, std::vector<int64_t>& out) const {
   const auto& corner = mesh.triangles[t];
   const Vec3& a = mesh.vertices[corner[0]];
@@ -27,11 +36,13 @@ void TriangleGrid::cellsOfTriangle(const SurfaceMesh& mesh, int32_t t, std::vect
   const Vec3& c = mesh.vertices[corner[2]];
   std::array<int64_t, 3> low{}, high{};
   std::array<double, 3> pad{};
+  Vec3 boxLow, boxHigh;
   for (int k = 0; k < 3; ++k) {
     pad[k] = kPadFraction * cellSize_[k];
-    low[k] = cellCoordinate(std::min({a[k], b[k], c[k]}) - pad[k], k);
-    high[k] = cellCoordinate(std::max({a[k], b[k], c[k]}) + pad[k], k);
+    boxLow[k] = std::min({a[k], b[k], c[k]});
+    boxHigh[k] = std::max({a[k], b[k], c[k]});
   }
+  paddedCellRange(boxLow, boxHigh, low, high);
   const bool single = low == high;
   // Plane test for triangles spanning several cells: skip cells whose padded
   // box lies clearly on one side of the triangle's plane.
@@ -98,34 +109,36 @@ TriangleGrid TriangleGrid::build(const SurfaceMesh& mesh, const TriangleGridOpti
   const int64_t cellCount = grid.cells_[0] * grid.cells_[1] * grid.cells_[2];
   const int32_t triangleCount = static_cast<int32_t>(mesh.triangles.size());
 
-  // Count, prefix sum, fill; then sort each cell's list for determinism.
-  std::vector<std::atomic<int64_t>> counts(static_cast<size_t>(cellCount) + 1);
-  for (auto& count : counts) count.store(0, std::memory_order_relaxed);
+  // Count into offsets[cell + 1], prefix sum, fill through offsets[cell] used
+  // as cursors (each ends at the next cell's start), shift back; then sort
+  // each cell's list for determinism. One array of cells, no extra copies.
+  grid.offsets_.assign(static_cast<size_t>(cellCount) + 1, 0);
   tbb::parallel_for(tbb::blocked_range<int32_t>(0, triangleCount, 4096), [&](const auto& range) {
     std::vector<int64_t> cells;
     for (int32_t t = range.begin(); t < range.end(); ++t) {
       cells.clear();
       grid.cellsOfTriangle(mesh, t, cells);
-      for (int64_t cell : cells) counts[cell + 1].fetch_add(1, std::memory_order_relaxed);
+      for (int64_t cell : cells) {
+        std::atomic_ref<int64_t>(grid.offsets_[static_cast<size_t>(cell) + 1]).fetch_add(1, std::memory_order_relaxed);
+      }
     }
   });
-  grid.offsets_.resize(static_cast<size_t>(cellCount) + 1);
-  grid.offsets_[0] = 0;
-  for (int64_t cell = 0; cell < cellCount; ++cell) {
-    grid.offsets_[cell + 1] = grid.offsets_[cell] + counts[cell + 1].load(std::memory_order_relaxed);
-  }
-  std::vector<std::atomic<int64_t>>().swap(counts);
+  for (int64_t cell = 0; cell < cellCount; ++cell) grid.offsets_[cell + 1] += grid.offsets_[cell];
   grid.entries_.resize(static_cast<size_t>(grid.offsets_.back()));
-  std::vector<std::atomic<int64_t>> cursor(static_cast<size_t>(cellCount));
-  for (int64_t cell = 0; cell < cellCount; ++cell) cursor[cell].store(grid.offsets_[cell], std::memory_order_relaxed);
   tbb::parallel_for(tbb::blocked_range<int32_t>(0, triangleCount, 4096), [&](const auto& range) {
     std::vector<int64_t> cells;
     for (int32_t t = range.begin(); t < range.end(); ++t) {
       cells.clear();
       grid.cellsOfTriangle(mesh, t, cells);
-      for (int64_t cell : cells) grid.entries_[cursor[cell].fetch_add(1, std::memory_order_relaxed)] = t;
+      for (int64_t cell : cells) {
+        const int64_t slot =
+            std::atomic_ref<int64_t>(grid.offsets_[static_cast<size_t>(cell)]).fetch_add(1, std::memory_order_relaxed);
+        grid.entries_[static_cast<size_t>(slot)] = t;
+      }
     }
   });
+  for (int64_t cell = cellCount; cell > 0; --cell) grid.offsets_[cell] = grid.offsets_[cell - 1];
+  grid.offsets_[0] = 0;
   tbb::parallel_for(tbb::blocked_range<int64_t>(0, cellCount, 1024), [&](const auto& range) {
     for (int64_t cell = range.begin(); cell < range.end(); ++cell) {
       std::sort(grid.entries_.begin() + grid.offsets_[cell], grid.entries_.begin() + grid.offsets_[cell + 1]);

@@ -1,6 +1,8 @@
 #include "grainmesh/verify/verify_mesh.hpp"
 
 #include <fmt/format.h>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
 
 #include <chrono>
 #include <ctime>
@@ -27,13 +29,29 @@ TriangleGridOptions gridOptions(const VolumeHeader& header, const SurfaceMesh& m
   TriangleGridOptions grid = separationGridOptions(header, options.separation.paddingVoxels);
   // One-voxel cells up to about 320^3 voxels (8 bytes of offsets per cell).
   grid.maxCells = int64_t{1} << 25;
-  std::array<double, 3> extent{};
-  for (const auto& v : mesh.triangles) {
-    for (int k = 0; k < 3; ++k) {
-      const double low = std::min({mesh.vertices[v[0]][k], mesh.vertices[v[1]][k], mesh.vertices[v[2]][k]});
-      const double high = std::max({mesh.vertices[v[0]][k], mesh.vertices[v[1]][k], mesh.vertices[v[2]][k]});
-      extent[k] += high - low;
+  // Sums of the triangles' extents over fixed chunks, added in order: the
+  // same cell size for any thread count.
+  const auto triangleCount = static_cast<int64_t>(mesh.triangles.size());
+  constexpr int64_t kChunk = 65536;
+  std::vector<std::array<double, 3>> partial(static_cast<size_t>((triangleCount + kChunk - 1) / kChunk));
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, partial.size(), 1), [&](const auto& range) {
+    for (size_t chunk = range.begin(); chunk < range.end(); ++chunk) {
+      std::array<double, 3> sum{};
+      const int64_t last = std::min(triangleCount, static_cast<int64_t>(chunk + 1) * kChunk);
+      for (int64_t t = static_cast<int64_t>(chunk) * kChunk; t < last; ++t) {
+        const auto& v = mesh.triangles[t];
+        for (int k = 0; k < 3; ++k) {
+          const double low = std::min({mesh.vertices[v[0]][k], mesh.vertices[v[1]][k], mesh.vertices[v[2]][k]});
+          const double high = std::max({mesh.vertices[v[0]][k], mesh.vertices[v[1]][k], mesh.vertices[v[2]][k]});
+          sum[k] += high - low;
+        }
+      }
+      partial[chunk] = sum;
     }
+  });
+  std::array<double, 3> extent{};
+  for (const auto& sum : partial) {
+    for (int k = 0; k < 3; ++k) extent[k] += sum[k];
   }
   const double count = std::max<double>(1.0, static_cast<double>(mesh.triangles.size()));
   for (int k = 0; k < 3; ++k) {
@@ -100,10 +118,13 @@ VerifyReport verifyMesh(VolumeReader& volume, const SurfaceMesh& mesh, const Ver
     checkTriangles(mesh, meshOptions, report.mesh);
     report.timings.triangleChecks = secondsSince(part);
     part = Clock::now();
-    report.mesh.edges = checkEdges(mesh, meshOptions);
+    const VertexStars stars = VertexStars::build(mesh);
+    report.timings.vertexStars = secondsSince(part);
+    part = Clock::now();
+    report.mesh.edges = checkEdges(mesh, stars, meshOptions);
     report.timings.edgeChecks = secondsSince(part);
     part = Clock::now();
-    report.mesh.intersections = checkSelfIntersections(mesh, grid, meshOptions);
+    report.mesh.intersections = checkSelfIntersections(mesh, grid, stars, meshOptions);
     report.timings.intersections = secondsSince(part);
     part = Clock::now();
     report.mesh.quality = measureQuality(mesh);
@@ -204,6 +225,7 @@ std::string verifyReportToJson(const VerifyReport& report) {
         {"mesh_checks", report.timings.meshChecks},
         {"mesh_checks_cpu", report.timings.meshChecksCpu},
         {"triangle_checks", report.timings.triangleChecks},
+        {"vertex_stars", report.timings.vertexStars},
         {"edge_checks", report.timings.edgeChecks},
         {"intersections", report.timings.intersections},
         {"quality", report.timings.quality},

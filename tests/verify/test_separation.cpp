@@ -4,6 +4,9 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+
+#include "verify/fast_predicates.hpp"
 #include "verify/verify_fixtures.hpp"
 
 namespace grainmesh {
@@ -98,6 +101,53 @@ TEST(Separation, CountsVoxelsAndListsViolationsInOrder) {
   EXPECT_EQ(stats.listed[2].voxel, (std::array<int64_t, 3>{2, 1, 0}));
   EXPECT_EQ(stats.listed[0].expectedLabel, 5);
   EXPECT_EQ(stats.listed[0].seenLabel, kVoidLabel);
+}
+
+TEST(Separation, FewRaysAndTheViolationsOfARayPerVoxel) {
+  // A ball of label 1 in a box of label 0; the mesh's ball is too small, so
+  // the voxels near its surface see the wrong label.
+  MemoryVolume volume = testing::makeVolume({13, 13, 13}, [](int64_t x, int64_t y, int64_t z) {
+    return (x - 6) * (x - 6) + (y - 6) * (y - 6) + (z - 6) * (z - 6) <= 20 ? 1 : 0;
+  });
+  using testing::voxelSplits;
+  for (const bool rounded : {false, true}) {
+    SurfaceMesh mesh =
+        blockSurface({voxelSplits(13), voxelSplits(13), voxelSplits(13)}, [](int, int, int) { return 0; });
+    testing::appendIcosphere(mesh, {6, 6, 6}, std::sqrt(13.5), 3, 0, 1);
+    if (rounded) {
+      // On a 2^-10 lattice: the exact signs work in fixed point.
+      for (Vec3& p : mesh.vertices) {
+        for (double& x : p) x = std::round(x * 1024) / 1024;
+      }
+      ASSERT_TRUE(verify_detail::ExactSigns::forMesh(mesh).fixedPoint());
+    } else {
+      ASSERT_FALSE(verify_detail::ExactSigns::forMesh(mesh).fixedPoint());
+    }
+    const TriangleGrid grid = TriangleGrid::build(mesh, separationGridOptions(volume.header(), 1));
+    SeparationOptions options;
+    options.slabSlices = 3;  // several slabs: paths run across slab borders
+    const SeparationStats stats = checkSeparation(volume, mesh, grid, options);
+    // The same violations as one ray from every voxel centre (padding: void).
+    int64_t violations = 0, voxels = 0;
+    for (int64_t z = -1; z <= 13; ++z) {
+      for (int64_t y = -1; y <= 13; ++y) {
+        for (int64_t x = -1; x <= 13; ++x) {
+          const bool inside = x >= 0 && x < 13 && y >= 0 && y < 13 && z >= 0 && z < 13;
+          const int32_t expected = inside ? volume.label(x, y, z) : kVoidLabel;
+          int retries = 0;
+          const int32_t seen = labelSeenFrom({static_cast<double>(x), static_cast<double>(y), static_cast<double>(z)},
+                                             mesh, grid, options.maxRayDirections, retries);
+          violations += seen != expected ? 1 : 0;
+          ++voxels;
+        }
+      }
+    }
+    EXPECT_EQ(stats.checkedVoxels, voxels);
+    EXPECT_GT(violations, 20);
+    EXPECT_EQ(stats.violations, violations);
+    // Only voxels walled in on their -x, -y and -z sides cast rays.
+    EXPECT_LT(stats.raysCast, voxels / 20);
+  }
 }
 
 }  // namespace

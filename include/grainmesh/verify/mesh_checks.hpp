@@ -24,6 +24,7 @@
 // boundary edge failing this for some region, is a winding error.
 #include <array>
 #include <cstdint>
+#include <span>
 #include <vector>
 
 #include "grainmesh/mesh/surface_mesh.hpp"
@@ -88,12 +89,35 @@ void validateMeshIndices(const SurfaceMesh& mesh);
 // Label pairs and degeneracy: fills the triangle counts and lists of `stats`.
 void checkTriangles(const SurfaceMesh& mesh, const MeshCheckOptions& options, MeshCheckStats& stats);
 
+// The triangles around each vertex, ascending: the adjacency that the edge
+// classification and the self-intersection search share. Triangles with a
+// repeated vertex are left out (reported as degenerate; their edges are
+// meaningless). Parallel, deterministic.
+class VertexStars {
+ public:
+  static VertexStars build(const SurfaceMesh& mesh);
+  std::span<const int32_t> around(int32_t vertex) const {
+    return {triangles_.data() + offsets_[vertex], triangles_.data() + offsets_[vertex + 1]};
+  }
+  int32_t vertexCount() const { return static_cast<int32_t>(offsets_.size()) - 1; }
+
+ private:
+  std::vector<int64_t> offsets_;
+  std::vector<int32_t> triangles_;
+};
+
 EdgeCheckStats checkEdges(const SurfaceMesh& mesh, const MeshCheckOptions& options);
+// The same with the stars built once for several checks.
+EdgeCheckStats checkEdges(const SurfaceMesh& mesh, const VertexStars& stars, const MeshCheckOptions& options);
 
 // No two triangles may share a point except a shared vertex or shared edge
-// (by vertex index). Exact tests on all pairs that `grid` brings together;
+// (by vertex index). Exact tests on every pair that shares a vertex (found
+// through the stars) and on every other pair that `grid` lists in a common
+// cell with overlapping bounding boxes (tested in the first such cell);
 // degenerate triangles are skipped. Deterministic for any thread count.
 IntersectionStats checkSelfIntersections(const SurfaceMesh& mesh, const TriangleGrid& grid,
+                                         const MeshCheckOptions& options);
+IntersectionStats checkSelfIntersections(const SurfaceMesh& mesh, const TriangleGrid& grid, const VertexStars& stars,
                                          const MeshCheckOptions& options);
 
 QualityStats measureQuality(const SurfaceMesh& mesh);

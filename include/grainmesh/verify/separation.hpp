@@ -5,13 +5,14 @@
 // on the triangle's side facing the path (label0 behind the right-hand normal,
 // label1 in front) is the label seen. A path that meets nothing sees the void.
 //
-// Paths. A voxel next to the surface (the lattice segment from its centre to
-// some neighbouring voxel centre meets a triangle) casts a straight ray. Any
-// other voxel reaches its neighbours by segments that meet no triangle: its
-// path runs to the centre of its -x neighbour (else -y, else -z: the first one
-// that saw a label) and goes on as that neighbour's path, so it sees what the
-// neighbour sees. For a mesh that bounds every region consistently this is
-// the label that any ray sees; only voxels near the surface cost a ray.
+// Paths. A voxel whose lattice segment to its -x neighbour's centre (else
+// -y, else -z: the first such neighbour that saw a label) meets no triangle
+// takes that segment and goes on as the neighbour's path, so it sees what the
+// neighbour sees. A voxel with no such neighbour (every segment back is
+// blocked by the surface, or leads out of the lattice or to an unknown
+// voxel) casts a straight ray. For a mesh that bounds every region
+// consistently this is the label that any ray sees; only the few voxels
+// walled in on their -x, -y and -z sides cost a ray.
 //
 // Exactness: whether a segment or ray meets a triangle is decided with exact
 // orientation predicates; the order of two crossings along a ray with

@@ -5,6 +5,7 @@
 // in every cell it meets, widened by a small pad that covers floating-point
 // error, and possibly in a few more), so exact tests on the listed triangles
 // never miss a contact.
+#include <algorithm>
 #include <array>
 #include <cstdint>
 #include <optional>
@@ -47,6 +48,14 @@ class TriangleGrid {
   }
   // Appends the cells (linear indices, ascending) that list triangle `t`.
   void cellsOfTriangle(const SurfaceMesh& mesh, int32_t t, std::vector<int64_t>& out) const;
+  // The range of cell coordinates in which a triangle with bounding box
+  // [low, high] may be listed (the box widened by the listing pad).
+  void paddedCellRange(const Vec3& low, const Vec3& high, std::array<int64_t, 3>& lowCell,
+                       std::array<int64_t, 3>& highCell) const;
+  bool listsTriangle(int64_t cell, int32_t t) const {
+    const auto listed = trianglesInCell(cell);
+    return std::binary_search(listed.begin(), listed.end(), t);
+  }
   int64_t entryCount() const { return static_cast<int64_t>(entries_.size()); }
 
   // Cells are grouped in blocks of kBlockCells^3; a ray may skip a block in

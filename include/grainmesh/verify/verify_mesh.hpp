@@ -40,8 +40,9 @@ struct VerifyOptions {
 
 struct VerifyTimings {
   double grid = 0, separation = 0, meshChecks = 0, topology = 0, hausdorff = 0, total = 0;  // wall seconds
-  // Parts of meshChecks (wall seconds).
-  double triangleChecks = 0, edgeChecks = 0, intersections = 0, quality = 0;
+  // Parts of meshChecks (wall seconds); vertexStars builds the adjacency
+  // that the edge and intersection checks share.
+  double triangleChecks = 0, vertexStars = 0, edgeChecks = 0, intersections = 0, quality = 0;
   // Process CPU seconds (all threads) of the two main phases: comparable on a
   // busy machine where wall time is not.
   double separationCpu = 0, meshChecksCpu = 0;
