@@ -173,9 +173,12 @@ DomainLabels DomainLabels::fromVolume(VolumeReader& volume) {
   return domain;
 }
 
-DomainLabels DomainLabels::fromVolumeBox(VolumeReader& volume, const std::array<int64_t, 3>& begin,
-                                         const std::array<int64_t, 3>& end) {
-  const VolumeHeader& full = volume.header();
+namespace {
+
+// The header of the voxel box [begin, end) of a volume or domain of `full`'s
+// geometry. Throws ConfigError for a box outside it.
+VolumeHeader boxHeader(const VolumeHeader& full, const std::array<int64_t, 3>& begin,
+                       const std::array<int64_t, 3>& end) {
   const std::array<int64_t, 3> n{full.dims.nx, full.dims.ny, full.dims.nz};
   VolumeHeader header = full;
   header.knownSlices.clear();
@@ -191,6 +194,17 @@ DomainLabels DomainLabels::fromVolumeBox(VolumeReader& volume, const std::array<
   header.dims.nx = size[0];
   header.dims.ny = size[1];
   header.dims.nz = size[2];
+  return header;
+}
+
+}  // namespace
+
+DomainLabels DomainLabels::fromVolumeBox(VolumeReader& volume, const std::array<int64_t, 3>& begin,
+                                         const std::array<int64_t, 3>& end) {
+  const VolumeHeader& full = volume.header();
+  const std::array<int64_t, 3> n{full.dims.nx, full.dims.ny, full.dims.nz};
+  const VolumeHeader header = boxHeader(full, begin, end);
+  const std::array<int64_t, 3> size{header.dims.nx, header.dims.ny, header.dims.nz};
   DomainLabels domain(header);
   // A cube needs all eight corners: the box's own voxels, or the void padding
   // where the box reaches the volume's faces.
@@ -220,18 +234,8 @@ DomainLabels DomainLabels::fromVolumeBox(VolumeReader& volume, const std::array<
 
 DomainLabels DomainLabels::crop(const std::array<int64_t, 3>& begin, const std::array<int64_t, 3>& end) const {
   const std::array<int64_t, 3> n{header_.dims.nx, header_.dims.ny, header_.dims.nz};
-  VolumeHeader header = header_;
-  std::array<int64_t, 3> size{};
-  for (int a = 0; a < 3; ++a) {
-    if (begin[a] < 0 || begin[a] >= end[a] || end[a] > n[a]) {
-      throw ConfigError(fmt::format("simplify: crop [{}, {}) on axis {} is not within 0..{}", begin[a], end[a], a, n[a]));
-    }
-    size[a] = end[a] - begin[a];
-    header.origin[a] = header_.origin[a] + header_.spacing[a] * static_cast<double>(begin[a]);
-  }
-  header.dims.nx = size[0];
-  header.dims.ny = size[1];
-  header.dims.nz = size[2];
+  const VolumeHeader header = boxHeader(header_, begin, end);
+  const std::array<int64_t, 3> size{header.dims.nx, header.dims.ny, header.dims.nz};
   DomainLabels domain(header);
   for (int a = 0; a < 3; ++a) {
     // Inside: the box's own cubes; at a face of this domain: its state there.
