@@ -12,6 +12,11 @@ target_compile_definitions(grainmesh_tests PRIVATE
   GRAINMESH_CLI="$<TARGET_FILE:grainmesh>"
   GRAINMESH_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   GRAINMESH_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data")
+if(GRAINMESH_SANITIZE)
+  # Open MPI's dlopen'ed components leak at exit in ways LSan cannot name;
+  # the MPI tests turn leak checks off for their ranks (test_run.cpp).
+  target_compile_definitions(grainmesh_tests PRIVATE GRAINMESH_SANITIZED=1)
+endif()
 gtest_discover_tests(grainmesh_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 
 # The Slurm scripts for real, on a one-node cluster on this machine (issue 8):

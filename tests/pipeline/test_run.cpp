@@ -165,7 +165,13 @@ TEST_F(RunCli, JobArraySharesThenResumeGiveTheSingleProcessOutputs) {
 
 // mpirun as the CI machine has it (root, 2 cores, 3 ranks).
 std::string mpirun(int ranks) {
-  return "mpirun --allow-run-as-root --oversubscribe -np " + std::to_string(ranks);
+  std::string command = "mpirun --allow-run-as-root --oversubscribe -np " + std::to_string(ranks);
+#ifdef GRAINMESH_SANITIZED
+  // Open MPI leaks at exit from components LSan cannot name (no suppression
+  // can match them): leak checks stay on for every single-process test.
+  command += " -x ASAN_OPTIONS=detect_leaks=0";
+#endif
+  return command;
 }
 
 bool mpiAvailable() { return clusterSupportBuilt() && std::system("command -v mpirun >/dev/null 2>&1") == 0; }
