@@ -383,7 +383,7 @@ class Report:
         status = "measured" if full else "measured at the --quick size"
         self.out(f"`grainmesh run --stop-after facets` with resources.memory_limit {r['memory_limit']}, each run in a "
                  "fresh output folder, 1 run each: (a) one process with all threads, (b) `mpirun -np 2` with "
-                 "`resources.threads=1`: the interpolation gaps and the facet units (one per chunk of cube layers) "
+                 "`resources.threads=1`: the interpolation gaps and the facet units (about 8 per rank, facets grouped by estimated cost) "
                  "handed out over the ranks. CPU is summed over mpirun's ranks; peak RSS is the largest single "
                  "process (os.wait4). The commands:")
         self.out()
@@ -432,8 +432,8 @@ class Report:
                          fmt_s(percentile(costs, 0.9)), fmt_s(max(costs)), fmt_s(sum(costs)),
                          f"{max(costs) / mean:.2f}" if mean > 0 else ""])
         self.out("Unit costs as measured (seconds each unit took on its rank; a gap is the Potts solve between two "
-                 "kept slices, a facet unit the extraction and per-facet simplification of the facets that end in "
-                 "one chunk of cube layers):")
+                 "kept slices, a facet unit the extraction and per-facet simplification of a group of facets that "
+                 "end in one slab of cube layers):")
         self.out()
         self.table(["units", "count", "min", "median", "mean", "p90", "max", "sum", "max/mean"], rows)
 
@@ -511,7 +511,9 @@ class Report:
         load = ", ".join(f"{x:.2f}" for x in record.get("load_average_before", []))
         self.out(f"With {len(gaps)} gaps and {len(units)} facet units, no stage has work for more ranks than that: "
                  f"beyond, T(P) stays at S + the largest gap + the largest facet unit "
-                 f"({fmt_s(serial + max(gaps) + max(units))}). The unit seconds are wall seconds on this shared "
+                 f"({fmt_s(serial + max(gaps) + max(units))}). A run on P ranks makes about 8P facet units, so its "
+                 "units would be smaller than these: the rows beyond P = 2 are a lower bound from the 2-rank "
+                 "grouping, not a projection of a 16-rank grouping. The unit seconds are wall seconds on this shared "
                  f"machine: in (b) each rank got {core_share * 100:.0f}% of a core on average (load average before "
                  f"{load}), so they include waiting for a core; the efficiencies rest on the units' relative costs, "
                  "and the 'whole run' rest comes from another run at another load.")
