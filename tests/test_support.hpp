@@ -1,12 +1,15 @@
 #pragma once
 // Shared helpers for the test suite: scratch folders, running the CLI, data paths.
+#include <array>
 #include <cstdint>
+#include <set>
 #include <filesystem>
 #include <string>
 
 #include <nlohmann/json.hpp>
 
 #include "grainmesh/io/memory_volume.hpp"
+#include "grainmesh/mesh/surface_mesh.hpp"
 #include "grainmesh/volume/synth.hpp"
 
 namespace grainmesh::testing {
@@ -41,5 +44,9 @@ std::filesystem::path sharedDataFile(const std::string& name);
 // A whole file's bytes (for byte-identical output checks) and a JSON file.
 std::string readBytes(const std::filesystem::path& path);
 nlohmann::json readJson(const std::filesystem::path& path);
+
+// A mesh's triangles as vertex-id triples (rotated so the smallest id comes
+// first, keeping the winding) with their labels: a numbering-free key.
+std::multiset<std::array<uint64_t, 5>> triangleKeys(const SurfaceMesh& mesh);
 
 }  // namespace grainmesh::testing

@@ -105,6 +105,14 @@ class Manifest {
   json document_;
 };
 
+// Adds the triangle counts of facets taken in from unit files.
+void addTriangleTotals(FacetStageStats& into, const FacetStageStats& from) {
+  into.midpointTriangles += from.midpointTriangles;
+  into.outputTriangles += from.outputTriangles;
+  into.hookTriangles += from.hookTriangles;
+  into.collapses += from.collapses;
+}
+
 int64_t directoryBytes(const fs::path& folder) {
   int64_t bytes = 0;
   std::error_code error;
@@ -484,10 +492,7 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
       const FacetImportStats imported = importFacetUnits(work, facetCount, *openedStore);
       releaseFileMappings(facetData);
       FacetStageStats facetStats = imported.facets;
-      facetStats.midpointTriangles += earlier.facets.midpointTriangles;
-      facetStats.outputTriangles += earlier.facets.outputTriangles;
-      facetStats.hookTriangles += earlier.facets.hookTriangles;
-      facetStats.collapses += earlier.facets.collapses;
+      addTriangleTotals(facetStats, earlier.facets);
       facetStats.facets = static_cast<int64_t>(index.entries.size());
       facetStats.seconds = since(unitsStart);
       json details = facetDetails(facetStats);
@@ -516,10 +521,7 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
       FacetImportStats imported;
       if (fs::exists(work / "units")) imported = importFacetUnits(work, static_cast<int64_t>(index.entries.size()), store);
       FacetStageStats facetStats = runFacetStage(*volume, index, store, facetOptions, progress);
-      facetStats.midpointTriangles += imported.facets.midpointTriangles;
-      facetStats.outputTriangles += imported.facets.outputTriangles;
-      facetStats.hookTriangles += imported.facets.hookTriangles;
-      facetStats.collapses += imported.facets.collapses;
+      addTriangleTotals(facetStats, imported.facets);
       json details = facetDetails(facetStats);
       details["units_imported"] = imported.units;
       spdlog::info("facets: {} midpoint -> {} triangles ({} hooks) in {} batches, {:.2f} s", facetStats.midpointTriangles,

@@ -30,18 +30,7 @@ namespace fs = std::filesystem;
 using testing::runCli;
 using testing::ScratchDir;
 
-std::multiset<std::array<uint64_t, 5>> triangleKeys(const SurfaceMesh& mesh) {
-  std::multiset<std::array<uint64_t, 5>> keys;
-  for (size_t t = 0; t < mesh.triangles.size(); ++t) {
-    std::array<uint64_t, 3> ids{};
-    for (int c = 0; c < 3; ++c) ids[c] = mesh.vertexIds[mesh.triangles[t][c]];
-    const auto smallest = std::min_element(ids.begin(), ids.end()) - ids.begin();
-    std::rotate(ids.begin(), ids.begin() + smallest, ids.end());
-    keys.insert({ids[0], ids[1], ids[2], static_cast<uint64_t>(static_cast<uint32_t>(mesh.triangleLabels[t][0])),
-                 static_cast<uint64_t>(static_cast<uint32_t>(mesh.triangleLabels[t][1]))});
-  }
-  return keys;
-}
+using testing::triangleKeys;
 
 // A volume, its per-facet store and the block store built from it.
 struct Fixture {
