@@ -186,11 +186,17 @@ def voronoi_size(b):
     return ("100x106x71", 1180) if b.quick else ("800x213x71", 19000)
 
 
+def synth_voronoi(b, size, grains):
+    """The tantalum-like Voronoi at `size`, cached under a name with the size
+    (the quick and full suites share the work folder)."""
+    return b.synth(f"voronoi-{size}", "voronoi", "--size", size, "--grains", str(grains), "--seed", "7",
+                   keep_every=5)
+
+
 def case_voronoi(b):
     """Paper Table 1 tantalum row: 800x213x71, 19,000 grains, every 5th slice."""
     size, grains = voronoi_size(b)
-    truth, sparse = b.synth("voronoi", "voronoi", "--size", size, "--grains", str(grains), "--seed", "7",
-                            keep_every=5)
+    truth, sparse = synth_voronoi(b, size, grains)
     ladder = interpolation_ladder(b, "voronoi", sparse, ["--truth", truth], ["--optical", "positive"])
     interpolated = b.work / "voronoi-potts_grey.i.h5"
     mesh, extract = b.extract("voronoi", interpolated, 1)
@@ -239,7 +245,7 @@ def case_run(b):
     """Issue 6: the whole `grainmesh run` with a memory limit (the tantalum size,
     every 5th slice, grey guide), and the output sizes."""
     size, grains = voronoi_size(b)
-    _, sparse = b.synth("voronoi", "voronoi", "--size", size, "--grains", str(grains), "--seed", "7", keep_every=5)
+    _, sparse = synth_voronoi(b, size, grains)
     folder, run = run_config(b, "voronoi", sparse, "1GiB")
     run["size"] = size
     run["grains"] = grains
@@ -252,9 +258,12 @@ def case_cluster(b):
     """Issue 8: MPI hand-out of gaps and facet units, 1 rank vs 2 ranks.
     The tantalum size (every 5th slice, as `run`), 1 rank x all threads vs
     mpirun -np 2 x 1 thread, both stopped after the facet stage; the per-unit
-    costs come from the work manifests."""
-    size, grains = voronoi_size(b)
-    _, sparse = b.synth("voronoi", "voronoi", "--size", size, "--grains", str(grains), "--seed", "7", keep_every=5)
+    costs come from the work manifests. Both modes use the --quick size: at
+    the tantalum size the two runs alone took 41 minutes (session 4, in
+    docs/benchmark_log.md), too long for the full suite's hour."""
+    b_quick = argparse.Namespace(quick=True)
+    size, grains = voronoi_size(b_quick)
+    _, sparse = synth_voronoi(b, size, grains)
     memory_limit = "8GiB"
     stop = ["--stop-after", "facets"]
 
@@ -398,7 +407,9 @@ def case_interpolate_memory(b):
     tall = f"{nx}x{ny}x{(nz - 1) * 10 + 1}"
     rows = []
     for name, size, count in (("voronoi", base, grains), ("tall", tall, grains * 10)):
-        _, sparse = b.synth(name, "voronoi", "--size", size, "--grains", str(count), "--seed", "7", keep_every=5)
+        _, sparse = (synth_voronoi(b, size, count) if name == "voronoi" else
+                     b.synth(f"tall-{size}", "voronoi", "--size", size, "--grains", str(count), "--seed", "7",
+                             keep_every=5))
         _, result = b.interpolate(f"memory-{name}", sparse, [], [])
         rows.append({"size": size, "grains": count, "timing": result["timing"],
                      "peak_memory_bytes": result["report"].get("peak_memory_bytes")})

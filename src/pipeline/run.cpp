@@ -135,8 +135,12 @@ constexpr int64_t kOpenTriangleBytes = 96;    // mesh arrays, id map, hook flag
 constexpr int64_t kGluedTriangleBytes = 300;  // glued mesh plus the simplifier's working set
 constexpr double kGluedFraction = 0.6;        // per-facet output / midpoint triangles
 
-MemoryPlan planMemory(const VolumeHeader& header, const FacetIndex& index, int64_t chunkLayers, bool simplify) {
+// `perFacetSimplify`: facets are simplified alone before the glue (which
+// then holds about kGluedFraction of the midpoint triangles, else all).
+MemoryPlan planMemory(const VolumeHeader& header, const FacetIndex& index, int64_t chunkLayers, bool simplify,
+                      bool perFacetSimplify) {
   MemoryPlan plan;
+  plan.gluedFraction = perFacetSimplify ? kGluedFraction : 1.0;
   const Dims& d = header.dims;
   const int64_t sliceBytes = (d.nx + 2) * (d.ny + 2) * 4;
   std::vector<double> openDelta(static_cast<size_t>(d.nz + 3), 0.0);
@@ -154,7 +158,7 @@ MemoryPlan planMemory(const VolumeHeader& header, const FacetIndex& index, int64
   // Facets are buffered until their chunk ends: up to one chunk more.
   plan.openFacetBytes = static_cast<int64_t>(maxOpen * kOpenTriangleBytes * (1.0 + double(chunkLayers) / 16.0));
   plan.windowBytes = simplify ? sliceBytes * (tallest + chunkLayers + 8) : 0;
-  plan.glueBytes = static_cast<int64_t>(total * (simplify ? kGluedFraction : 1.0) * kGluedTriangleBytes);
+  plan.glueBytes = static_cast<int64_t>(total * plan.gluedFraction * kGluedTriangleBytes);
   plan.wholeDomainBytes = simplify ? sliceBytes * (d.nz + 2) : 0;
   return plan;
 }
@@ -180,7 +184,7 @@ BlockPathPlan planBlockPath(const VolumeHeader& header, const FacetIndex& index,
   for (const FacetIndexEntry& entry : index.entries) midpoint += kTrianglesPerPairCube * static_cast<double>(entry.cubes);
   const Dims& d = header.dims;
   const double padded = double(d.nx + 2) * double(d.ny + 2) * double(d.nz + 2);
-  const double density = midpoint * kGluedFraction / padded;
+  const double density = midpoint * plan.gluedFraction / padded;
   const int64_t edge = 16 + 2 * (marginVoxels + 4 + 8);
   int64_t voxels = 1;
   for (int64_t n : {d.nx, d.ny, d.nz}) voxels *= std::min(n + 2, edge);
@@ -365,7 +369,8 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
   const FacetIndex index = buildFacetIndex(*volume, {}, progress);
   const bool simplify = config.getBool("simplify.enabled");
   const int64_t chunkLayers = config.getInt("simplify.chunk_layers");
-  const MemoryPlan plan = planMemory(header, index, chunkLayers, simplify);
+  const bool perFacetSimplify = simplify && config.getBool("simplify.per_facet");
+  const MemoryPlan plan = planMemory(header, index, chunkLayers, simplify, perFacetSimplify);
   stageReport("facet_index", since(indexStart),
               {{"facets", index.entries.size()},
                {"mixed_cubes", index.mixedCubes},

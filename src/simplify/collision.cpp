@@ -577,10 +577,11 @@ bool tetrahedronContainsDomainVertex(const DomainLabels& domain, const Vec3& p0,
       last[axis] = std::min(last[axis], domain.cubeEnd()[axis]);
     }
   }
-  const int orientation = orient3d(p0, p1, p2, p3);
-  // orient3d with p in place of corner f, as a plane side of p: the face
-  // opposite f, with the sign of the argument permutation.
-  // Built at the first candidate point (most boxes hold none).
+  // The orientation (often exact arithmetic: swept tetrahedra are thin) and
+  // the face filters are built at the first candidate point; most boxes hold
+  // none. orient3d with p in place of corner f is a plane side of p: the
+  // face opposite f, with the sign of the argument permutation.
+  int orientation = 0;
   PlaneFilter faces[4];
   bool facesBuilt = false;
   constexpr int faceSign[4] = {-1, 1, -1, 1};
@@ -595,19 +596,20 @@ bool tetrahedronContainsDomainVertex(const DomainLabels& domain, const Vec3& p0,
         if (px < lo[0] || px > hi[0]) continue;
         const Vec3 point{px, py, pz};
         ++scratch.counters.exactTests;
-        if (orientation == 0) {
-          if (locatePointInTetrahedron(point, p0, p1, p2, p3) != TetrahedronLocation::kOutside) return true;
-          continue;
-        }
-        // Inside or on the boundary iff no barycentric sign opposes the
-        // orientation; filtered per face, exact where the filter is unsure.
         if (!facesBuilt) {
+          orientation = orient3d(p0, p1, p2, p3);
           faces[0] = PlaneFilter(p1, p2, p3);
           faces[1] = PlaneFilter(p0, p2, p3);
           faces[2] = PlaneFilter(p0, p1, p3);
           faces[3] = PlaneFilter(p0, p1, p2);
           facesBuilt = true;
         }
+        if (orientation == 0) {
+          if (locatePointInTetrahedron(point, p0, p1, p2, p3) != TetrahedronLocation::kOutside) return true;
+          continue;
+        }
+        // Inside or on the boundary iff no barycentric sign opposes the
+        // orientation; filtered per face, exact where the filter is unsure.
         bool outside = false;
         for (int f = 0; f < 4 && !outside; ++f) {
           int sign = faceSign[f] * faces[f].side(point);

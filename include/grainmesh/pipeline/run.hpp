@@ -65,6 +65,7 @@ struct MemoryPlan {
   int64_t openFacetBytes = 0;   // buffered triangles of open facets
   int64_t glueBytes = 0;        // the glued surface and its simplification
   int64_t wholeDomainBytes = 0; // labels of the whole volume (whole-surface pass)
+  double gluedFraction = 1.0;   // expected glued / midpoint triangles
   int64_t totalBytes() const;
 };
 
