@@ -34,6 +34,7 @@ struct RunArguments {
   int64_t pauseAfterBatches = -1;
   std::string pauseMarker;
   int pauseRank = -1;
+  int64_t finalPassMaxTriangles = -1;
   std::string stopAfter;
   std::string share;  // "I/N"
 };
@@ -108,6 +109,7 @@ void run(const RunArguments& arguments, GlobalOptions& global) {
   options.pauseAfterBatches = arguments.pauseAfterBatches;
   options.pauseMarker = arguments.pauseMarker;
   options.pauseRank = arguments.pauseRank;
+  options.finalPassMaxTriangles = arguments.finalPassMaxTriangles;
   options.stopAfter = arguments.stopAfter;
   if (!arguments.share.empty()) {
     std::tie(options.share, options.shares) = parseShare(arguments.share);
@@ -143,6 +145,9 @@ void setup(CLI::App& app, GlobalOptions& global) {
       ->group("");
   command->add_option("--debug-pause-marker", arguments->pauseMarker, "Testing: marker file")->group("");
   command->add_option("--debug-pause-rank", arguments->pauseRank, "Testing: only this MPI rank pauses")->group("");
+  command->add_option("--debug-final-pass-max-triangles", arguments->finalPassMaxTriangles,
+                      "Testing: block path surfaces above this many triangles skip the final whole-surface pass")
+      ->group("");
   command->add_option("--stop-after", arguments->stopAfter,
                       "Stop after this stage, its work recorded: volume or facets (--resume continues)")
       ->check(CLI::IsMember({"volume", "facets"}));

@@ -8,6 +8,7 @@
 #include <chrono>
 #include <cstring>
 #include <fstream>
+#include <limits>
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <numeric>
@@ -169,6 +170,10 @@ constexpr double kFinalFraction = 0.1;          // final / midpoint triangles (m
 constexpr int64_t kOutputTriangleBytes = 160;   // final mesh, id map, writers' buffers
 constexpr int64_t kVerifyTriangleBytes = 250;   // verifier's grid and checks
 constexpr int64_t kBufferedTriangleBytes = 110; // building the block store
+// Block rounds (run.cpp step 5): another round only while the last one
+// removed at least this fraction of its input, and at most this many.
+constexpr double kMinRoundGain = 0.1;
+constexpr int kMaxBlockRounds = 4;
 
 struct BlockPathPlan {
   int64_t facetStageBytes = 0, smallestBlockBytes = 0, outputBytes = 0;
@@ -611,69 +616,134 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
         report["stages"]["glue"] = manifest.units()["block_store"];
       }
 
-      // 5. Simplification by blocks, twice (the second grid shifted by half
-      // a block), then the whole surface when it fits.
-      BlockPlanOptions planOptions;
-      planOptions.memoryBytes = memoryLimit - kBaseBytes;
-      planOptions.marginVoxels = blockMargin;
-      planOptions.blockVoxels = blockVoxels;
-      // A resumed run keeps the grid it started with (memory_limit is not
-      // part of the fingerprint).
-      if (const auto planned = blocks.getMeta("block_voxels")) planOptions.blockVoxels = std::stoll(*planned);
-      const BlockPlan blockPlan = planBlocks(blocks, header, planOptions);
-      const int64_t plannedVoxels = blockPlan.blockCells * blocks.layout().cellVoxels;
-      if (!blocks.getMeta("block_voxels")) {
-        const std::vector<std::pair<std::string, std::string>> meta{{"block_voxels", std::to_string(plannedVoxels)}};
-        blocks.update({}, {}, meta);
+      // 5. Simplification by blocks in rounds of two passes (the second
+      // grid shifted by half a block). Each round plans its blocks from the
+      // store as it is then (a sparser surface: larger blocks, borders
+      // elsewhere); rounds go on while the surface is still too large for
+      // the final whole-surface pass and the last round removed enough.
+      // Round state lives in the block store's metadata, written with the
+      // blocks, so a resumed run makes the same decisions.
+      auto finalPassBytes = [&](int64_t triangles) {
+        if (options.finalPassMaxTriangles >= 0 && triangles > options.finalPassMaxTriangles) {
+          return std::numeric_limits<int64_t>::max();
+        }
+        return kBaseBytes + triangles * kGluedTriangleBytes + plan.wholeDomainBytes;
+      };
+      auto metaInt = [&](const std::string& key) -> std::optional<int64_t> {
+        const auto text = blocks.getMeta(key);
+        if (!text) return std::nullopt;
+        try {
+          return std::stoll(*text);
+        } catch (const std::exception&) {
+          throw InputError(fmt::format("{}: corrupt block store metadata {} = \"{}\"", blockFolder.string(), key, *text));
+        }
+      };
+      const int64_t glueTriangles = report["stages"]["glue"].value("triangles", int64_t{0});
+      int round = static_cast<int>(metaInt("round").value_or(0));
+      json rounds = json::array();
+      BlockPassStats totals;
+      double blockSeconds = 0;
+      while (true) {
+        // Round 0 keeps the original key (work folders of earlier versions).
+        const std::string voxelsKey = round == 0 ? "block_voxels" : fmt::format("block_voxels.{}", round);
+        const std::string startKey = fmt::format("round_input_triangles.{}", round);
+        BlockPlanOptions planOptions;
+        planOptions.memoryBytes = memoryLimit - kBaseBytes;
+        planOptions.marginVoxels = blockMargin;
+        planOptions.blockVoxels = round == 0 ? blockVoxels : 0;
+        // A resumed run keeps the grid it started with (memory_limit is not
+        // part of the fingerprint).
+        if (const auto planned = metaInt(voxelsKey)) planOptions.blockVoxels = *planned;
+        const BlockPlan blockPlan = planBlocks(blocks, header, planOptions);
+        const int64_t plannedVoxels = blockPlan.blockCells * blocks.layout().cellVoxels;
+        if (!metaInt(voxelsKey)) {
+          const std::vector<std::pair<std::string, std::string>> meta{
+              {voxelsKey, std::to_string(plannedVoxels)}, {startKey, std::to_string(blocks.triangleCount())}};
+          blocks.update({}, {}, meta);
+        }
+        const int64_t roundInput = metaInt(startKey).value_or(round == 0 ? glueTriangles : blocks.triangleCount());
+        spdlog::info("block round {}: blocks of {} voxels (margin {}), {} blocks in two passes, worst block about {} "
+                     "triangles, {}",
+                     round, plannedVoxels, blockMargin, blockPlan.blockCount(), blockPlan.maxLoadedTriangles,
+                     formatBytes(blockPlan.maxBlockBytes));
+        BlockStageOptions stageOptions;
+        stageOptions.plan = blockPlan;
+        stageOptions.simplifyOptions = simplifyOptions;
+        stageOptions.checkpoint = [&] { checkpoint(); };
+        const BlockPassStats passes =
+            runBlockPasses(*volume, blocks, stageOptions, progress, [&](const BlockResult& block) {
+              const std::string name = round == 0 ? fmt::format("block {}.{}", block.pass, block.block)
+                                                  : fmt::format("block {}.{}.{}", round, block.pass, block.block);
+              manifest.markDone(name, {{"loaded_triangles", block.loadedTriangles},
+                                       {"free_vertices", block.freeVertices},
+                                       {"output_triangles", block.outputTriangles},
+                                       {"collapses", block.collapses},
+                                       {"domain_voxels", block.domainVoxels},
+                                       {"attempts", block.attempts},
+                                       {"changed", block.changed},
+                                       {"seconds", block.seconds}});
+            });
+        blockSeconds += passes.seconds;
+        totals.blocks += passes.blocks;
+        totals.blocksFromStore += passes.blocksFromStore;
+        totals.collapses += passes.collapses;
+        totals.retries += passes.retries;
+        totals.unchangedBlocks += passes.unchangedBlocks;
+        totals.maxLoadedTriangles = std::max(totals.maxLoadedTriangles, passes.maxLoadedTriangles);
+        totals.maxDomainVoxels = std::max(totals.maxDomainVoxels, passes.maxDomainVoxels);
+        totals.outputTriangles = passes.outputTriangles;
+        rounds.push_back({{"round", round},
+                          {"block_voxels", plannedVoxels},
+                          {"blocks", passes.blocks},
+                          {"blocks_from_store", passes.blocksFromStore},
+                          {"planned_max_block_bytes", blockPlan.maxBlockBytes},
+                          {"planned_max_loaded_triangles", blockPlan.maxLoadedTriangles},
+                          {"input_triangles", roundInput},
+                          {"output_triangles", passes.outputTriangles},
+                          {"seconds", passes.seconds}});
+        spdlog::info("block round {}: {} -> {} triangles in {} blocks ({} retried, {} unchanged), {:.2f} s", round,
+                     roundInput, passes.outputTriangles, passes.blocks, passes.retries, passes.unchangedBlocks,
+                     passes.seconds);
+        const bool fits = finalPassBytes(passes.outputTriangles) <= memoryLimit;
+        const bool gained = static_cast<double>(passes.outputTriangles) <= (1.0 - kMinRoundGain) * double(roundInput);
+        if (fits || !gained || round + 1 >= kMaxBlockRounds) break;
+        ++round;
+        const std::vector<std::pair<std::string, std::string>> next{{"round", std::to_string(round)},
+                                                                    {"progress", "0 0"}};
+        blocks.update({}, {}, next);
       }
-      spdlog::info("blocks of {} voxels (margin {}): {} blocks in two passes, worst block about {} triangles, {}",
-                   plannedVoxels, blockMargin, blockPlan.blockCount(), blockPlan.maxLoadedTriangles,
-                   formatBytes(blockPlan.maxBlockBytes));
-      BlockStageOptions stageOptions;
-      stageOptions.plan = blockPlan;
-      stageOptions.simplifyOptions = simplifyOptions;
-      stageOptions.checkpoint = [&] { checkpoint(); };
-      const BlockPassStats passes =
-          runBlockPasses(*volume, blocks, stageOptions, progress, [&](const BlockResult& block) {
-            manifest.markDone(fmt::format("block {}.{}", block.pass, block.block),
-                              {{"loaded_triangles", block.loadedTriangles},
-                               {"free_vertices", block.freeVertices},
-                               {"output_triangles", block.outputTriangles},
-                               {"collapses", block.collapses},
-                               {"domain_voxels", block.domainVoxels},
-                               {"attempts", block.attempts},
-                               {"changed", block.changed},
-                               {"seconds", block.seconds}});
-          });
-      json blockDetails = {{"block_voxels", plannedVoxels},
+      json blockDetails = {{"block_voxels", rounds.front()["block_voxels"]},
                            {"margin_voxels", blockMargin},
-                           {"blocks", passes.blocks},
-                           {"blocks_from_store", passes.blocksFromStore},
-                           {"planned_max_block_bytes", blockPlan.maxBlockBytes},
-                           {"planned_max_loaded_triangles", blockPlan.maxLoadedTriangles},
-                           {"max_loaded_triangles", passes.maxLoadedTriangles},
-                           {"max_domain_voxels", passes.maxDomainVoxels},
-                           {"input_triangles", report["stages"]["glue"].value("triangles", int64_t{0})},
-                           {"output_triangles", passes.outputTriangles},
-                           {"collapses", passes.collapses},
-                           {"retries", passes.retries},
-                           {"unchanged_blocks", passes.unchangedBlocks}};
-      stageReport("blocks", passes.seconds, blockDetails);
-      spdlog::info("blocks: {} -> {} triangles in {} blocks ({} retried, {} unchanged), {:.2f} s",
-                   blockDetails["input_triangles"].get<int64_t>(), passes.outputTriangles, passes.blocks,
-                   passes.retries, passes.unchangedBlocks, passes.seconds);
+                           {"rounds", rounds},
+                           {"blocks", totals.blocks},
+                           {"blocks_from_store", totals.blocksFromStore},
+                           {"planned_max_block_bytes", rounds.front()["planned_max_block_bytes"]},
+                           {"planned_max_loaded_triangles", rounds.front()["planned_max_loaded_triangles"]},
+                           {"max_loaded_triangles", totals.maxLoadedTriangles},
+                           {"max_domain_voxels", totals.maxDomainVoxels},
+                           {"input_triangles", glueTriangles},
+                           {"output_triangles", totals.outputTriangles},
+                           {"collapses", totals.collapses},
+                           {"retries", totals.retries},
+                           {"unchanged_blocks", totals.unchangedBlocks}};
+      stageReport("blocks", blockSeconds, blockDetails);
+      spdlog::info("blocks: {} -> {} triangles in {} round(s), {} blocks ({} retried, {} unchanged), {:.2f} s",
+                   glueTriangles, totals.outputTriangles, rounds.size(), totals.blocks, totals.retries,
+                   totals.unchangedBlocks, blockSeconds);
       surface = assembleBlockSurface(blocks);
       if (config.getBool("output.glued_ply")) {
         spdlog::warn("output.glued_ply: not written, the glued surface is never whole in memory on the block path");
       }
-      const int64_t finalBytes = kBaseBytes + static_cast<int64_t>(surface.triangles.size()) * kGluedTriangleBytes +
-                                 plan.wholeDomainBytes;
+      const int64_t finalBytes = finalPassBytes(static_cast<int64_t>(surface.triangles.size()));
       if (finalBytes <= memoryLimit) {
         simplifyWhole(surface, {{"after", "blocks"}});
       } else {
         const std::string reason =
-            fmt::format("skipped: the whole surface's simplification needs about {} of the {} budget",
-                        formatBytes(finalBytes), formatBytes(memoryLimit));
+            finalBytes == std::numeric_limits<int64_t>::max()
+                ? fmt::format("skipped: more than --debug-final-pass-max-triangles = {} triangles",
+                              options.finalPassMaxTriangles)
+                : fmt::format("skipped: the whole surface's simplification needs about {} of the {} budget",
+                              formatBytes(finalBytes), formatBytes(memoryLimit));
         spdlog::warn("final whole-surface pass {}; the output is the block passes' result", reason);
         report["stages"]["simplify"] = {{"after", "blocks"}, {"skipped", reason}};
       }

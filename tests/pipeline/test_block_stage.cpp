@@ -283,6 +283,60 @@ TEST_F(RunBlocks, KillNineInTheBlockStageThenResumeGivesIdenticalOutputs) {
   }
 }
 
+// While the block result is too large for the final whole-surface pass (here
+// forced by the testing flag), further rounds run with blocks planned anew;
+// a kill -9 in round 1 then --resume gives the same bytes.
+TEST_F(RunBlocks, SurfaceTooLargeForTheFinalPassGetsFurtherRoundsAndResumesIdentically) {
+  const std::string noFinalPass = " --debug-final-pass-max-triangles 1";
+  const auto reference = runCli("run " + config("reference", "block_voxels = 8\n").string() + noFinalPass);
+  ASSERT_EQ(reference.exitCode, 0) << reference.output;
+  const nlohmann::json report = readJson(scratch / "reference" / "report.json");
+  const nlohmann::json& rounds = report["stages"]["blocks"]["rounds"];
+  ASSERT_GE(rounds.size(), 2u) << report["stages"]["blocks"].dump();
+  EXPECT_EQ(rounds[0]["block_voxels"], 8);
+  EXPECT_GT(rounds[1]["block_voxels"].get<int64_t>(), 8);  // the sparser store allows larger blocks
+  for (size_t r = 0; r < rounds.size(); ++r) {
+    if (r > 0) {
+      EXPECT_EQ(rounds[r]["input_triangles"], rounds[r - 1]["output_triangles"]);
+    }
+    EXPECT_LE(rounds[r]["output_triangles"].get<int64_t>(), rounds[r]["input_triangles"].get<int64_t>());
+  }
+  // The first extra round gained at least 10% (else it would not have been
+  // followed), and the loop stopped for a reason: too little gain or 4 rounds.
+  const auto& last = rounds.back();
+  EXPECT_TRUE(rounds.size() == 4u ||
+              last["output_triangles"].get<double>() > 0.9 * last["input_triangles"].get<double>());
+  EXPECT_LT(rounds.back()["output_triangles"].get<int64_t>(), rounds[0]["output_triangles"].get<int64_t>());
+  EXPECT_EQ(report["output_triangles"], rounds.back()["output_triangles"]);
+  EXPECT_TRUE(report["stages"]["simplify"].contains("skipped"));
+  EXPECT_TRUE(report["stages"]["verify"]["passed"].get<bool>());
+  EXPECT_EQ(report["stages"]["verify"]["violations"], 0);
+  EXPECT_EQ(report["stages"]["verify"]["intersecting_pairs"], 0);
+
+  // Pause after the first block of round 1: unit boundaries are the volume,
+  // every facet batch, the block store, then each block.
+  const int64_t pauseAt = 1 + report["stages"]["facets"]["batches"].get<int64_t>() + 1 +
+                          rounds[0]["blocks"].get<int64_t>() + 1;
+  const fs::path crashed = config("crashed", "block_voxels = 8\n");
+  const fs::path marker = scratch / "paused";
+  const std::string background = std::string(GRAINMESH_CLI) + " -q --no-progress run " + crashed.string() +
+                                 noFinalPass + " --debug-pause-after-batches " + std::to_string(pauseAt) +
+                                 " --debug-pause-marker " + marker.string() + " >/dev/null 2>&1 &";
+  ASSERT_EQ(std::system(background.c_str()), 0);
+  for (int i = 0; i < 900 && !fs::exists(marker); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  ASSERT_TRUE(fs::exists(marker));
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  ASSERT_EQ(std::system(("kill -9 $(cat " + marker.string() + ")").c_str()), 0);
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  const nlohmann::json manifest = readJson(scratch / "crashed" / "work" / "manifest.json");
+  EXPECT_TRUE(manifest["units"].contains("block 1.0.0")) << manifest.dump();
+  const auto resumed = runCli("run " + crashed.string() + noFinalPass + " --resume");
+  ASSERT_EQ(resumed.exitCode, 0) << resumed.output;
+  for (const char* file : {"surface.ply", "surface.drc"}) {
+    EXPECT_EQ(readBytes(scratch / "crashed" / file), readBytes(scratch / "reference" / file)) << file;
+  }
+}
+
 TEST_F(RunBlocks, BudgetTooSmallForEvenOneBlockFailsEarlyWithExitFour) {
   const auto result = runCli("run " + config("small").string() + " --set resources.memory_limit=\\\"1MiB\\\"");
   EXPECT_EQ(result.exitCode, 4) << result.output;

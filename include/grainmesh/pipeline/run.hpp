@@ -34,6 +34,9 @@ struct RunOptions {
   int64_t pauseAfterBatches = -1;
   std::filesystem::path pauseMarker;
   int pauseRank = -1;  // distributed runs: only this rank pauses (-1: any)
+  // Tests of the block rounds: a surface of more triangles than this counts
+  // as too large for the final whole-surface pass (negative: the budget decides).
+  int64_t finalPassMaxTriangles = -1;
 
   // Stop after this stage with its work recorded ("volume" or "facets";
   // empty: run to the end). A later run with resume continues.
