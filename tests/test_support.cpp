@@ -10,6 +10,7 @@
 #include <sstream>
 #include <atomic>
 #include <cstdio>
+#include <cstdlib>
 
 namespace grainmesh::testing {
 
@@ -37,6 +38,22 @@ CommandResult runCli(const std::string& args, const std::string& shellPrefix) {
   const int status = ::pclose(pipe);
   result.exitCode = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
   return result;
+}
+
+std::string runThenKillNine(const std::filesystem::path& config, int64_t pauseAfterUnits,
+                            const std::filesystem::path& marker, const std::string& extraArgs) {
+  std::error_code ignored;
+  std::filesystem::remove(marker, ignored);
+  const std::string background = std::string(GRAINMESH_CLI) + " -q --no-progress run " + config.string() + " " +
+                                 extraArgs + " --debug-pause-after-batches " + std::to_string(pauseAfterUnits) +
+                                 " --debug-pause-marker " + marker.string() + " >/dev/null 2>&1 &";
+  if (std::system(background.c_str()) != 0) return "could not start: " + background;
+  for (int i = 0; i < 900 && !std::filesystem::exists(marker); ++i) ::usleep(100000);
+  if (!std::filesystem::exists(marker)) return "the run never paused (no " + marker.string() + ")";
+  ::usleep(100000);
+  if (std::system(("kill -9 $(cat " + marker.string() + ")").c_str()) != 0) return "kill -9 failed";
+  ::usleep(300000);
+  return "";
 }
 
 MemoryVolume synthVolume(SynthShape shape, Dims dims, int64_t grains, uint64_t seed) {

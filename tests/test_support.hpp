@@ -34,6 +34,12 @@ struct CommandResult {
 // /bin/sh; `shellPrefix` runs first in the same shell (e.g. "ulimit -f 64;").
 CommandResult runCli(const std::string& args, const std::string& shellPrefix = "");
 
+// Starts `grainmesh run CONFIG EXTRA` in the background, paused after
+// `pauseAfterUnits` unit boundaries (--debug-pause-after-batches), and kills
+// it there with kill -9. Returns "" on success, else what went wrong.
+std::string runThenKillNine(const std::filesystem::path& config, int64_t pauseAfterUnits,
+                            const std::filesystem::path& marker, const std::string& extraArgs = "");
+
 // The ground truth of a synthetic shape (labels only) in memory; grains and
 // seed matter for voronoi (0 grains: the generator's default).
 MemoryVolume synthVolume(SynthShape shape, Dims dims, int64_t grains = 0, uint64_t seed = 1);

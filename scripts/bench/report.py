@@ -345,6 +345,14 @@ class Report:
                 if k not in ("seconds", "peak_memory_bytes", "input") and not isinstance(v, (dict, list, float)))
             rows.append([stage, fmt_s(data.get("seconds")), fmt_mib(data.get("peak_memory_bytes")), counts])
         self.table(["stage", "time", "peak so far", "counts"], rows)
+        rounds = stages.get("blocks", {}).get("rounds") or []
+        if rounds:
+            self.out("Block rounds (two passes each; another round while the result is too large for the final "
+                     "whole-surface pass and the last round removed at least 10%): " + "; ".join(
+                         f"round {x['round']}: {x['block_voxels']}-voxel blocks, {fmt_int(x['blocks'])} blocks, "
+                         f"{fmt_int(x['input_triangles'])} -> {fmt_int(x['output_triangles'])} triangles in "
+                         f"{fmt_s(x['seconds'])}" for x in rounds) + ".")
+            self.out()
         verify = report.get("stages", {}).get("verify", {})
         mid, out = report.get("midpoint_triangles", 0), report.get("output_triangles", 0)
         reduction = mid / max(1, out)

@@ -260,16 +260,7 @@ TEST_F(RunBlocks, KillNineInTheBlockStageThenResumeGivesIdenticalOutputs) {
   // each block. Pause after the fourth block.
   const int64_t pauseAt = 1 + reference["stages"]["facets"]["batches"].get<int64_t>() + 1 + 4;
   const fs::path crashed = config("crashed", "block_voxels = 8\n");
-  const fs::path marker = scratch / "paused";
-  const std::string background = std::string(GRAINMESH_CLI) + " -q --no-progress run " + crashed.string() +
-                                 " --debug-pause-after-batches " + std::to_string(pauseAt) +
-                                 " --debug-pause-marker " + marker.string() + " >/dev/null 2>&1 &";
-  ASSERT_EQ(std::system(background.c_str()), 0);
-  for (int i = 0; i < 900 && !fs::exists(marker); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(100));
-  ASSERT_TRUE(fs::exists(marker));
-  std::this_thread::sleep_for(std::chrono::milliseconds(100));
-  ASSERT_EQ(std::system(("kill -9 $(cat " + marker.string() + ")").c_str()), 0);
-  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  ASSERT_EQ(testing::runThenKillNine(crashed, pauseAt, scratch / "paused"), "");
   EXPECT_FALSE(fs::exists(scratch / "crashed" / "surface.ply"));
   const nlohmann::json manifest = readJson(scratch / "crashed" / "work" / "manifest.json");
   EXPECT_TRUE(manifest["units"].contains("block 0.3"));
@@ -318,16 +309,7 @@ TEST_F(RunBlocks, SurfaceTooLargeForTheFinalPassGetsFurtherRoundsAndResumesIdent
   const int64_t pauseAt = 1 + report["stages"]["facets"]["batches"].get<int64_t>() + 1 +
                           rounds[0]["blocks"].get<int64_t>() + 1;
   const fs::path crashed = config("crashed", "block_voxels = 8\n");
-  const fs::path marker = scratch / "paused";
-  const std::string background = std::string(GRAINMESH_CLI) + " -q --no-progress run " + crashed.string() +
-                                 noFinalPass + " --debug-pause-after-batches " + std::to_string(pauseAt) +
-                                 " --debug-pause-marker " + marker.string() + " >/dev/null 2>&1 &";
-  ASSERT_EQ(std::system(background.c_str()), 0);
-  for (int i = 0; i < 900 && !fs::exists(marker); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(100));
-  ASSERT_TRUE(fs::exists(marker));
-  std::this_thread::sleep_for(std::chrono::milliseconds(100));
-  ASSERT_EQ(std::system(("kill -9 $(cat " + marker.string() + ")").c_str()), 0);
-  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  ASSERT_EQ(testing::runThenKillNine(crashed, pauseAt, scratch / "paused", noFinalPass), "");
   const nlohmann::json manifest = readJson(scratch / "crashed" / "work" / "manifest.json");
   EXPECT_TRUE(manifest["units"].contains("block 1.0.0")) << manifest.dump();
   const auto resumed = runCli("run " + crashed.string() + noFinalPass + " --resume");

@@ -93,18 +93,9 @@ TEST_F(RunCli, PerFacetAndInMemorySimplificationAgreeWithinFivePercent) {
 TEST_F(RunCli, KillNineInTheFacetStageThenResumeGivesIdenticalOutputs) {
   ASSERT_EQ(runCli("-q run " + config("reference").string()).exitCode, 0);
   const fs::path crashed = config("crashed");
-  const fs::path marker = scratch / "paused";
-  // Start the run in the background; it pauses after two facet batches and
-  // writes its pid into the marker; then kill -9 it.
-  const std::string background = std::string(GRAINMESH_CLI) + " -q --no-progress run " + crashed.string() +
-                                 " --debug-pause-after-batches 2 --debug-pause-marker " + marker.string() +
-                                 " >/dev/null 2>&1 &";
-  ASSERT_EQ(std::system(background.c_str()), 0);
-  for (int i = 0; i < 600 && !fs::exists(marker); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(100));
-  ASSERT_TRUE(fs::exists(marker));
-  std::this_thread::sleep_for(std::chrono::milliseconds(100));
-  ASSERT_EQ(std::system(("kill -9 $(cat " + marker.string() + ")").c_str()), 0);
-  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  // The run pauses after two facet batches (unit boundaries 1 and 2 are the
+  // volume and the first batch), writes its pid into the marker and is killed.
+  ASSERT_EQ(testing::runThenKillNine(crashed, 2, scratch / "paused"), "");
   EXPECT_FALSE(fs::exists(scratch / "crashed" / "surface.ply"));
   const auto resumed = runCli("run " + crashed.string() + " --resume");
   ASSERT_EQ(resumed.exitCode, 0) << resumed.output;
