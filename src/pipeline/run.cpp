@@ -641,7 +641,18 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
       const int64_t glueTriangles = report["stages"]["glue"].value("triangles", int64_t{0});
       int round = static_cast<int>(metaInt("round").value_or(0));
       json rounds = json::array();
+      // Rounds finished by an earlier run of a resumed one, from the metadata.
+      for (int done = 0; done < round; ++done) {
+        const std::string voxelsKey = done == 0 ? "block_voxels" : fmt::format("block_voxels.{}", done);
+        rounds.push_back({{"round", done},
+                          {"block_voxels", metaInt(voxelsKey).value_or(0)},
+                          {"from_store", true},
+                          {"input_triangles", metaInt(fmt::format("round_input_triangles.{}", done)).value_or(0)},
+                          {"output_triangles",
+                           metaInt(fmt::format("round_input_triangles.{}", done + 1)).value_or(0)}});
+      }
       BlockPassStats totals;
+      totals.outputTriangles = blocks.triangleCount();
       double blockSeconds = 0;
       while (true) {
         // Round 0 keeps the original key (work folders of earlier versions).
@@ -654,7 +665,16 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
         // A resumed run keeps the grid it started with (memory_limit is not
         // part of the fingerprint).
         if (const auto planned = metaInt(voxelsKey)) planOptions.blockVoxels = *planned;
-        const BlockPlan blockPlan = planBlocks(blocks, header, planOptions);
+        BlockPlan blockPlan;
+        try {
+          blockPlan = planBlocks(blocks, header, planOptions);
+        } catch (const ResourceError& error) {
+          // Cells can gain triangles that moved in: a later round that no
+          // longer fits the budget is left out (the same on a resumed run).
+          if (round == 0) throw;
+          spdlog::warn("block round {} not run: {}", round, error.what());
+          break;
+        }
         const int64_t plannedVoxels = blockPlan.blockCells * blocks.layout().cellVoxels;
         if (!metaInt(voxelsKey)) {
           const std::vector<std::pair<std::string, std::string>> meta{
@@ -708,17 +728,20 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
         const bool gained = static_cast<double>(passes.outputTriangles) <= (1.0 - kMinRoundGain) * double(roundInput);
         if (fits || !gained || round + 1 >= kMaxBlockRounds) break;
         ++round;
-        const std::vector<std::pair<std::string, std::string>> next{{"round", std::to_string(round)},
-                                                                    {"progress", "0 0"}};
+        const std::vector<std::pair<std::string, std::string>> next{
+            {"round", std::to_string(round)},
+            {"progress", "0 0"},
+            {fmt::format("round_input_triangles.{}", round), std::to_string(passes.outputTriangles)}};
         blocks.update({}, {}, next);
       }
-      json blockDetails = {{"block_voxels", rounds.front()["block_voxels"]},
+      const json firstRound = rounds.empty() ? json::object() : rounds.front();
+      json blockDetails = {{"block_voxels", firstRound.value("block_voxels", int64_t{0})},
                            {"margin_voxels", blockMargin},
                            {"rounds", rounds},
                            {"blocks", totals.blocks},
                            {"blocks_from_store", totals.blocksFromStore},
-                           {"planned_max_block_bytes", rounds.front()["planned_max_block_bytes"]},
-                           {"planned_max_loaded_triangles", rounds.front()["planned_max_loaded_triangles"]},
+                           {"planned_max_block_bytes", firstRound.value("planned_max_block_bytes", int64_t{0})},
+                           {"planned_max_loaded_triangles", firstRound.value("planned_max_loaded_triangles", int64_t{0})},
                            {"max_loaded_triangles", totals.maxLoadedTriangles},
                            {"max_domain_voxels", totals.maxDomainVoxels},
                            {"input_triangles", glueTriangles},

@@ -314,6 +314,15 @@ TEST_F(RunBlocks, SurfaceTooLargeForTheFinalPassGetsFurtherRoundsAndResumesIdent
   EXPECT_TRUE(manifest["units"].contains("block 1.0.0")) << manifest.dump();
   const auto resumed = runCli("run " + crashed.string() + noFinalPass + " --resume");
   ASSERT_EQ(resumed.exitCode, 0) << resumed.output;
+  // Round 0 finished before the kill: its entry comes from the store's metadata.
+  const nlohmann::json resumedRounds = readJson(scratch / "crashed" / "report.json")["stages"]["blocks"]["rounds"];
+  ASSERT_EQ(resumedRounds.size(), rounds.size());
+  EXPECT_TRUE(resumedRounds[0].value("from_store", false));
+  for (size_t r = 0; r < rounds.size(); ++r) {
+    for (const char* key : {"block_voxels", "input_triangles", "output_triangles"}) {
+      EXPECT_EQ(resumedRounds[r][key], rounds[r][key]) << "round " << r << " " << key;
+    }
+  }
   for (const char* file : {"surface.ply", "surface.drc"}) {
     EXPECT_EQ(readBytes(scratch / "crashed" / file), readBytes(scratch / "reference" / file)) << file;
   }
