@@ -8,7 +8,6 @@
 #include <chrono>
 #include <cstring>
 #include <fstream>
-#include <limits>
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <numeric>
@@ -624,11 +623,17 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
       // Round state lives in the block store's metadata, written with the
       // blocks, so a resumed run makes the same decisions.
       auto finalPassBytes = [&](int64_t triangles) {
-        if (options.finalPassMaxTriangles >= 0 && triangles > options.finalPassMaxTriangles) {
-          return std::numeric_limits<int64_t>::max();
-        }
         return kBaseBytes + triangles * kGluedTriangleBytes + plan.wholeDomainBytes;
       };
+      auto overDebugLimit = [&](int64_t triangles) {
+        return options.finalPassMaxTriangles >= 0 && triangles > options.finalPassMaxTriangles;
+      };
+      auto finalPassFits = [&](int64_t triangles) {
+        return !overDebugLimit(triangles) && finalPassBytes(triangles) <= memoryLimit;
+      };
+      // Round 0 keeps the original key (work folders of earlier versions).
+      auto voxelsKeyOf = [](int r) { return r == 0 ? std::string("block_voxels") : fmt::format("block_voxels.{}", r); };
+      auto inputKeyOf = [](int r) { return fmt::format("round_input_triangles.{}", r); };
       auto metaInt = [&](const std::string& key) -> std::optional<int64_t> {
         const auto text = blocks.getMeta(key);
         if (!text) return std::nullopt;
@@ -643,21 +648,17 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
       json rounds = json::array();
       // Rounds finished by an earlier run of a resumed one, from the metadata.
       for (int done = 0; done < round; ++done) {
-        const std::string voxelsKey = done == 0 ? "block_voxels" : fmt::format("block_voxels.{}", done);
         rounds.push_back({{"round", done},
-                          {"block_voxels", metaInt(voxelsKey).value_or(0)},
+                          {"block_voxels", metaInt(voxelsKeyOf(done)).value_or(0)},
                           {"from_store", true},
-                          {"input_triangles", metaInt(fmt::format("round_input_triangles.{}", done)).value_or(0)},
-                          {"output_triangles",
-                           metaInt(fmt::format("round_input_triangles.{}", done + 1)).value_or(0)}});
+                          {"input_triangles", metaInt(inputKeyOf(done)).value_or(0)},
+                          {"output_triangles", metaInt(inputKeyOf(done + 1)).value_or(0)}});
       }
       BlockPassStats totals;
       totals.outputTriangles = blocks.triangleCount();
       double blockSeconds = 0;
       while (true) {
-        // Round 0 keeps the original key (work folders of earlier versions).
-        const std::string voxelsKey = round == 0 ? "block_voxels" : fmt::format("block_voxels.{}", round);
-        const std::string startKey = fmt::format("round_input_triangles.{}", round);
+        const std::string voxelsKey = voxelsKeyOf(round), startKey = inputKeyOf(round);
         BlockPlanOptions planOptions;
         planOptions.memoryBytes = memoryLimit - kBaseBytes;
         planOptions.marginVoxels = blockMargin;
@@ -724,14 +725,14 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
         spdlog::info("block round {}: {} -> {} triangles in {} blocks ({} retried, {} unchanged), {:.2f} s", round,
                      roundInput, passes.outputTriangles, passes.blocks, passes.retries, passes.unchangedBlocks,
                      passes.seconds);
-        const bool fits = finalPassBytes(passes.outputTriangles) <= memoryLimit;
+        const bool fits = finalPassFits(passes.outputTriangles);
         const bool gained = static_cast<double>(passes.outputTriangles) <= (1.0 - kMinRoundGain) * double(roundInput);
         if (fits || !gained || round + 1 >= kMaxBlockRounds) break;
         ++round;
         const std::vector<std::pair<std::string, std::string>> next{
             {"round", std::to_string(round)},
             {"progress", "0 0"},
-            {fmt::format("round_input_triangles.{}", round), std::to_string(passes.outputTriangles)}};
+            {inputKeyOf(round), std::to_string(passes.outputTriangles)}};
         blocks.update({}, {}, next);
       }
       const json firstRound = rounds.empty() ? json::object() : rounds.front();
@@ -757,12 +758,13 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
       if (config.getBool("output.glued_ply")) {
         spdlog::warn("output.glued_ply: not written, the glued surface is never whole in memory on the block path");
       }
-      const int64_t finalBytes = finalPassBytes(static_cast<int64_t>(surface.triangles.size()));
-      if (finalBytes <= memoryLimit) {
+      const auto finalTriangles = static_cast<int64_t>(surface.triangles.size());
+      const int64_t finalBytes = finalPassBytes(finalTriangles);
+      if (finalPassFits(finalTriangles)) {
         simplifyWhole(surface, {{"after", "blocks"}});
       } else {
         const std::string reason =
-            finalBytes == std::numeric_limits<int64_t>::max()
+            overDebugLimit(finalTriangles)
                 ? fmt::format("skipped: more than --debug-final-pass-max-triangles = {} triangles",
                               options.finalPassMaxTriangles)
                 : fmt::format("skipped: the whole surface's simplification needs about {} of the {} budget",
