@@ -77,6 +77,7 @@ DomainLabels loadWindow(VolumeReader& volume, int64_t z0, int64_t z1) {
   const int64_t knownBegin = z0 == 0 ? 0 : 1;
   const int64_t knownEnd = z1 == full.dims.nz ? n : n - 1;
   DomainLabels domain(header, knownBegin, knownEnd);
+  domain.setVolumeOffset({0, 0, z0});
   std::vector<int32_t> slice(static_cast<size_t>(full.dims.sliceVoxels()));
   for (int64_t z = z0; z < z1; ++z) {
     volume.readLabels(z, slice);

@@ -206,6 +206,7 @@ DomainLabels DomainLabels::fromVolumeBox(VolumeReader& volume, const std::array<
   const VolumeHeader header = boxHeader(full, begin, end);
   const std::array<int64_t, 3> size{header.dims.nx, header.dims.ny, header.dims.nz};
   DomainLabels domain(header);
+  domain.volumeOffset_ = begin;
   // A cube needs all eight corners: the box's own voxels, or the void padding
   // where the box reaches the volume's faces.
   for (int a = 0; a < 3; ++a) {
@@ -237,6 +238,7 @@ DomainLabels DomainLabels::crop(const std::array<int64_t, 3>& begin, const std::
   const VolumeHeader header = boxHeader(header_, begin, end);
   const std::array<int64_t, 3> size{header.dims.nx, header.dims.ny, header.dims.nz};
   DomainLabels domain(header);
+  for (int a = 0; a < 3; ++a) domain.volumeOffset_[a] = volumeOffset_[a] + begin[a];
   for (int a = 0; a < 3; ++a) {
     // Inside: the box's own cubes; at a face of this domain: its state there.
     domain.cubeBegin_[a] = std::max(cubeBegin_[a], begin[a] == 0 ? int64_t{-1} : begin[a]) - begin[a];
@@ -454,7 +456,7 @@ bool triangleMeetsInteriorElement(const DomainLabels& domain, const Vec3& a, con
         // five tetrahedra share faces and edges.
         uint8_t testedMasks[20];
         int testedCount = 0;
-        const auto& tets = cubeTetrahedra(cubeParity(x, y, z));
+        const auto& tets = cubeTetrahedra(domain.cubeParity(x, y, z));
         for (const auto& tet : tets) {
           if ((code[tet[0]] & code[tet[1]] & code[tet[2]] & code[tet[3]] & kCullBits) != 0) continue;
           ++counters.tetrahedra;
@@ -523,7 +525,7 @@ bool segmentLeavesEdgeTetrahedra(const DomainLabels& domain, const Vec3& p, cons
         cubeLabels(domain, x, y, z, labels);
         Vec3 corners[8];
         bool cornersKnown = false;  // only needed where a tetrahedron has fewer than three labels
-        for (const auto& tet : cubeTetrahedra(cubeParity(x, y, z))) {
+        for (const auto& tet : cubeTetrahedra(domain.cubeParity(x, y, z))) {
           int distinct = 1;
           for (int i = 1; i < 4; ++i) {
             bool seen = false;

@@ -84,7 +84,7 @@ bool triangleMeetsForeignTetrahedron(const DomainLabels& domain, const Vec3& a, 
           foreign |= labels[k] != allowed[0] && labels[k] != allowed[1];
         }
         if (!foreign) continue;
-        for (const auto& tet : cubeTetrahedra(cubeParity(x, y, z))) {
+        for (const auto& tet : cubeTetrahedra(domain.cubeParity(x, y, z))) {
           bool tetForeign = false;
           for (int corner : tet) tetForeign |= labels[corner] != allowed[0] && labels[corner] != allowed[1];
           if (!tetForeign) continue;

@@ -13,6 +13,7 @@
 #include "grainmesh/io/memory_volume.hpp"
 #include "grainmesh/mesh/predicates.hpp"
 #include "grainmesh/mesh/topology.hpp"
+#include "grainmesh/simplify/confine.hpp"
 
 namespace grainmesh {
 namespace {
@@ -119,6 +120,81 @@ TEST(DomainLabels, CropEqualsTheBoxReadFromTheVolumeAndKeepsUnknownFaces) {
   EXPECT_EQ(inside.cubeBegin()[2], 0);
   EXPECT_EQ(inside.cubeEnd()[2], 1);
   EXPECT_THROW(window.crop({0, 0, 0}, {6, 4, 2}), ConfigError);
+}
+
+// The five-tetrahedra split alternates with the cube parity of the whole
+// volume, so a crop or block at an odd offset must keep the whole volume's
+// tetrahedra: every query inside it answers as the whole domain does (a
+// crop that restarted the parity at its corner refused valid moves and let
+// triangles cross the extraction's face diagonals).
+TEST(DomainLabels, PiecesAtOddOffsetsAnswerAsTheWholeDomain) {
+  const int64_t nx = 9, ny = 8, nz = 7;
+  std::mt19937 rng(11);
+  std::uniform_int_distribution<int32_t> labelOf(0, 2);
+  std::vector<int32_t> labels(static_cast<size_t>(nx * ny * nz));
+  for (int32_t& label : labels) label = labelOf(rng);
+  MemoryVolume volume = makeVolume(nx, ny, nz, labels);
+  const DomainLabels whole = domainOf(volume);
+  const std::array<int32_t, 2> facet{0, 1};
+  int64_t differingParity = 0;
+  for (const auto& [begin, end] : std::vector<std::pair<std::array<int64_t, 3>, std::array<int64_t, 3>>>{
+           {{1, 0, 0}, {8, 8, 7}}, {{1, 2, 2}, {8, 7, 6}}, {{0, 3, 0}, {7, 8, 5}}, {{2, 2, 2}, {7, 7, 7}}}) {
+    const DomainLabels crop = whole.crop(begin, end);
+    const DomainLabels read = DomainLabels::fromVolumeBox(volume, begin, end);
+    EXPECT_EQ(crop.volumeOffset(), begin);
+    EXPECT_EQ(read.volumeOffset(), begin);
+    // A crop of a crop adds the offsets.
+    const DomainLabels inner = crop.crop({1, 1, 1}, {end[0] - begin[0], end[1] - begin[1], end[2] - begin[2]});
+    EXPECT_EQ(inner.volumeOffset(), (std::array<int64_t, 3>{begin[0] + 1, begin[1] + 1, begin[2] + 1}));
+    differingParity += ((begin[0] + begin[1] + begin[2]) & 1) != 0;
+    // Points strictly inside the piece's known cubes (whole voxel indices
+    // begin .. end - 1), at quarter steps so planes pass through domain
+    // vertices, edges and faces too.
+    std::array<std::uniform_int_distribution<int64_t>, 3> quarter{
+        std::uniform_int_distribution<int64_t>(4 * begin[0] + 1, 4 * (end[0] - 1) - 1),
+        std::uniform_int_distribution<int64_t>(4 * begin[1] + 1, 4 * (end[1] - 1) - 1),
+        std::uniform_int_distribution<int64_t>(4 * begin[2] + 1, 4 * (end[2] - 1) - 1)};
+    auto point = [&] {
+      return Vec3{double(quarter[0](rng)) / 4, double(quarter[1](rng)) / 4, double(quarter[2](rng)) / 4};
+    };
+    int64_t meetingWhole = 0;
+    for (int trial = 0; trial < 3000; ++trial) {
+      const Vec3 a = point(), b = point(), c = point();
+      if (isDegenerateTriangle(a, b, c)) continue;
+      CollisionScratch scratch;
+      const bool expected = triangleMeetsInteriorElement(whole, a, b, c, scratch);
+      meetingWhole += expected;
+      ASSERT_EQ(triangleMeetsInteriorElement(crop, a, b, c, scratch), expected) << trial;
+      ASSERT_EQ(triangleMeetsInteriorElement(read, a, b, c, scratch), expected) << trial;
+      const bool expectedSegment = segmentLeavesEdgeTetrahedra(whole, a, b, scratch);
+      ASSERT_EQ(segmentLeavesEdgeTetrahedra(crop, a, b, scratch), expectedSegment) << trial;
+      ASSERT_EQ(segmentLeavesEdgeTetrahedra(read, a, b, scratch), expectedSegment) << trial;
+      const bool expectedForeign = triangleMeetsForeignTetrahedron(whole, a, b, c, facet);
+      ASSERT_EQ(triangleMeetsForeignTetrahedron(crop, a, b, c, facet), expectedForeign) << trial;
+    }
+    // Small triangles: both answers occur, so the agreement says something.
+    int64_t smallMeeting = 0, smallTotal = 0;
+    for (int trial = 0; trial < 3000; ++trial) {
+      const Vec3 centre = point();
+      const auto t = smallTriangle(centre, trial % 3, 0.3);
+      bool inside = true;
+      for (const Vec3& p : t) {
+        for (int axis = 0; axis < 3; ++axis) {
+          inside = inside && p[axis] > double(begin[axis]) && p[axis] < double(end[axis] - 1);
+        }
+      }
+      if (!inside) continue;
+      ++smallTotal;
+      const bool expected = meets(whole, t);
+      smallMeeting += expected;
+      ASSERT_EQ(meets(crop, t), expected) << trial;
+      ASSERT_EQ(meets(read, t), expected) << trial;
+    }
+    EXPECT_GT(smallMeeting, 0);
+    EXPECT_LT(smallMeeting, smallTotal);
+    EXPECT_GT(meetingWhole, 0);
+  }
+  EXPECT_GE(differingParity, 2);
 }
 
 TEST(InteriorElements, VoxelCentreIsForbidden) {

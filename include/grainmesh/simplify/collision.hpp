@@ -61,6 +61,19 @@ class DomainLabels {
   // Copies voxel slice z (nx*ny labels, x fastest).
   void setSlice(int64_t z, std::span<const int32_t> labels);
 
+  // Where voxel (0, 0, 0) sits in the volume the mesh was extracted from. The
+  // five-tetrahedra split alternates with the cube's parity in that volume's
+  // indices (tet_domain.hpp), so a piece of it (a slice window, a crop, a
+  // block) must know its offset to have the extraction's tetrahedra.
+  // fromVolumeBox and crop set it; a window of slices sets it itself.
+  void setVolumeOffset(const std::array<int64_t, 3>& offset) { volumeOffset_ = offset; }
+  const std::array<int64_t, 3>& volumeOffset() const { return volumeOffset_; }
+  // Parity of the cube with min corner (x, y, z) (this domain's indices) in
+  // the source volume: selects its tetrahedra (cubeTetrahedra).
+  int cubeParity(int64_t x, int64_t y, int64_t z) const {
+    return static_cast<int>((x + y + z + volumeOffset_[0] + volumeOffset_[1] + volumeOffset_[2]) & 1);
+  }
+
   const VolumeHeader& header() const { return header_; }
   const Dims& dims() const { return header_.dims; }
   // Voxel label with padding: each index may be -1..n (void outside).
@@ -90,6 +103,7 @@ class DomainLabels {
   std::vector<int32_t> labels_;
   int64_t strideY_ = 0, strideZ_ = 0;
   std::array<int64_t, 3> cubeBegin_{}, cubeEnd_{};
+  std::array<int64_t, 3> volumeOffset_{};
 };
 
 // Work counters of the collision tests (summed over calls).
