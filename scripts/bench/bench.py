@@ -468,7 +468,10 @@ def git_commit():
     try:
         commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True,
                                 check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=ROOT,
+        # The suite's own outputs (results, the generated page and plots) do
+        # not make the measured code "local changes".
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", ".",
+                                ":!bench/results", ":!docs/benchmarks.md", ":!docs/img"], cwd=ROOT,
                                capture_output=True, text=True).stdout.strip()
         return commit + ("+local changes" if dirty else "")
     except (OSError, subprocess.CalledProcessError):

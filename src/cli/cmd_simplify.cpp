@@ -29,8 +29,8 @@ struct SimplifyArguments {
   bool ascii = false;
   bool floatPrecision = false;
   int64_t target = 0;
-  double indexCell = 1.0;
-  int slabCells = 12;
+  double indexCell = SimplifyOptions{}.indexCellVoxels;
+  int slabCells = SimplifyOptions{}.slabCells;
   bool smoothNeighbours = false;
   bool halfStep = false;
   bool requeueRing = false;

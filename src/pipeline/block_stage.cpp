@@ -463,6 +463,12 @@ namespace {
 // simplifySurface's working set plus the loaded mesh, its copy for a retry,
 // the id map and the write-back transaction, per loaded triangle.
 constexpr int64_t kBlockTriangleBytes = 420;
+// Per voxel of a block's domain: its label, and the self-intersection
+// index's cells (24 bytes per 2x2x2 voxels) over the same box.
+constexpr int64_t kDomainVoxelBytes = 8;
+// Share of the triangles whose cells may count as loaded by every block
+// instead of growing every block's window by their reach (planBlocks).
+constexpr double kFarShare = 0.02;
 
 struct Range {
   int64_t lo = 0, hi = 0;  // cells [lo, hi)
@@ -497,7 +503,7 @@ std::array<std::array<int64_t, 3>, 2> passBlocks(const BlockStoreLayout& layout,
 }  // namespace
 
 int64_t blockMemoryBytes(int64_t loadedTriangles, int64_t domainVoxels) {
-  return loadedTriangles * kBlockTriangleBytes + domainVoxels * 4;
+  return loadedTriangles * kBlockTriangleBytes + domainVoxels * kDomainVoxelBytes;
 }
 
 int64_t BlockPlan::blockCount() const {
@@ -510,26 +516,54 @@ BlockPlan planBlocks(const BlockStore& store, const VolumeHeader& header, const 
   const int64_t c = layout.cellVoxels;
   const auto& cells = layout.cells;
   const std::vector<BlockCellInfo>& info = store.cells();
-  // How far triangles reach beyond their cell, in cells; 3D prefix sums of
-  // the triangle counts.
-  int64_t reach = 0;
-  const int64_t sx = cells[0] + 1, sy = cells[1] + 1;
-  std::vector<int64_t> prefix(static_cast<size_t>(sx * sy * (cells[2] + 1)), 0);
-  auto at = [&](int64_t x, int64_t y, int64_t z) -> int64_t& { return prefix[static_cast<size_t>((z * sy + y) * sx + x)]; };
+  // How far each cell's triangles reach beyond it, in cells. A block loads
+  // every cell whose box meets its window. Most cells reach a cell or two;
+  // a few hold long triangles (planar sides against the void) that reach
+  // across the volume, and a single global reach would grow every window by
+  // theirs. So the cells beyond `nearReach`, together at most kFarShare of
+  // the triangles, are counted as loaded by every block, and the rest by 3D
+  // prefix sums over windows grown by nearReach: still an upper bound.
+  const size_t cellCount = info.size();
+  std::vector<int64_t> cellReach(cellCount, 0);
+  std::vector<int64_t> trianglesByReach;
+  int64_t totalTriangles = 0;
   for (int64_t z = 0; z < cells[2]; ++z) {
     for (int64_t y = 0; y < cells[1]; ++y) {
       for (int64_t x = 0; x < cells[0]; ++x) {
-        const BlockCellInfo& cell = info[static_cast<size_t>((z * cells[1] + y) * cells[0] + x)];
-        at(x + 1, y + 1, z + 1) = cell.triangles + at(x, y + 1, z + 1) + at(x + 1, y, z + 1) + at(x + 1, y + 1, z) -
-                                  at(x, y, z + 1) - at(x, y + 1, z) - at(x + 1, y, z) + at(x, y, z);
+        const size_t i = static_cast<size_t>((z * cells[1] + y) * cells[0] + x);
+        const BlockCellInfo& cell = info[i];
         if (cell.triangles == 0) continue;
         const std::array<int64_t, 3> index{x, y, z};
+        int64_t reach = 0;
         for (int a = 0; a < 3; ++a) {
           const double lo = (cell.lo[a] - header.origin[a]) / header.spacing[a] + 1;
           const double hi = (cell.hi[a] - header.origin[a]) / header.spacing[a] + 1;
           const double below = double(index[a] * c) - lo, above = hi - double((index[a] + 1) * c);
           reach = std::max(reach, static_cast<int64_t>(std::ceil(std::max({below, above, 0.0}) / double(c))));
         }
+        cellReach[i] = reach;
+        if (static_cast<size_t>(reach) >= trianglesByReach.size()) trianglesByReach.resize(static_cast<size_t>(reach) + 1, 0);
+        trianglesByReach[static_cast<size_t>(reach)] += cell.triangles;
+        totalTriangles += cell.triangles;
+      }
+    }
+  }
+  int64_t nearReach = 0, farTriangles = totalTriangles;
+  for (size_t r = 0; r < trianglesByReach.size(); ++r) {
+    farTriangles -= trianglesByReach[r];
+    nearReach = static_cast<int64_t>(r);
+    if (static_cast<double>(farTriangles) <= kFarShare * static_cast<double>(totalTriangles)) break;
+  }
+  const int64_t sx = cells[0] + 1, sy = cells[1] + 1;
+  std::vector<int64_t> prefix(static_cast<size_t>(sx * sy * (cells[2] + 1)), 0);
+  auto at = [&](int64_t x, int64_t y, int64_t z) -> int64_t& { return prefix[static_cast<size_t>((z * sy + y) * sx + x)]; };
+  for (int64_t z = 0; z < cells[2]; ++z) {
+    for (int64_t y = 0; y < cells[1]; ++y) {
+      for (int64_t x = 0; x < cells[0]; ++x) {
+        const size_t i = static_cast<size_t>((z * cells[1] + y) * cells[0] + x);
+        const int64_t near = cellReach[i] <= nearReach ? info[i].triangles : 0;
+        at(x + 1, y + 1, z + 1) = near + at(x, y + 1, z + 1) + at(x + 1, y, z + 1) + at(x + 1, y + 1, z) -
+                                  at(x, y, z + 1) - at(x, y + 1, z) - at(x + 1, y, z) + at(x, y, z);
       }
     }
   }
@@ -545,7 +579,7 @@ BlockPlan planBlocks(const BlockStore& store, const VolumeHeader& header, const 
     plan.marginVoxels = options.marginVoxels;
     std::array<int64_t, 3> shifts{};
     plan.blocks = passBlocks(layout, blockCells, shifts);
-    const int64_t grow = marginCells + reach + 1;
+    const int64_t grow = marginCells + nearReach + 1;
     for (int pass = 0; pass < 2; ++pass) {
       const auto& count = plan.blocks[static_cast<size_t>(pass)];
       for (int64_t bz = 0; bz < count[2]; ++bz) {
@@ -560,7 +594,7 @@ BlockPlan planBlocks(const BlockStore& store, const VolumeHeader& header, const 
               hi[a] = std::min<int64_t>(cells[a], r.hi + grow);
               voxels *= std::min<int64_t>(n[a], (hi[a] - lo[a]) * c + 4);
             }
-            const int64_t loaded = sum(lo, hi);
+            const int64_t loaded = sum(lo, hi) + farTriangles;
             plan.maxLoadedTriangles = std::max(plan.maxLoadedTriangles, loaded);
             plan.maxDomainVoxels = std::max(plan.maxDomainVoxels, voxels);
             plan.maxBlockBytes = std::max(plan.maxBlockBytes, blockMemoryBytes(loaded, voxels));
@@ -664,12 +698,20 @@ class BlockRunner {
     const std::array<int64_t, 3> n{header_.dims.nx, header_.dims.ny, header_.dims.nz};
     std::array<int64_t, 3> begin{}, end{};
     {
+      // The labels of the loaded triangles' box, cut to the window: every
+      // modification stays in the window (free vertices have all their
+      // neighbours there), and long locked triangles reaching beyond it are
+      // context only (simplifySurface lets locked vertices lie outside).
       Vec3 lo = input.vertices[0], hi = input.vertices[0];
       for (const Vec3& p : input.vertices) {
         for (int a = 0; a < 3; ++a) {
           lo[a] = std::min(lo[a], p[a]);
           hi[a] = std::max(hi[a], p[a]);
         }
+      }
+      for (int a = 0; a < 3; ++a) {
+        lo[a] = std::max(lo[a], window.lo[a]);
+        hi[a] = std::min(hi[a], window.hi[a]);
       }
       result.domainVoxels = 1;
       for (int a = 0; a < 3; ++a) {

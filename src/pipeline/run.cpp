@@ -549,6 +549,7 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
 
     result.midpointTriangles = report["stages"]["facets"].value("midpoint_triangles", int64_t{0});
     auto simplifyWhole = [&](SurfaceMesh& surface, json details) {
+      releaseFreeHeap();
       auto simplifyStart = Clock::now();
       DomainLabels domain = DomainLabels::fromVolume(*volume);
       const SimplifyResult simplified = simplifySurface(surface, domain, simplifyOptions, progress);
@@ -654,6 +655,7 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
                           {"input_triangles", metaInt(inputKeyOf(done)).value_or(0)},
                           {"output_triangles", metaInt(inputKeyOf(done + 1)).value_or(0)}});
       }
+      releaseFreeHeap();  // the facet stage's and the glue's garbage
       BlockPassStats totals;
       totals.outputTriangles = blocks.triangleCount();
       double blockSeconds = 0;

@@ -971,8 +971,22 @@ EdgeList allEdges(const EditableMesh& mesh) {
 
 // The checks EditableMesh makes, in the caller's numbering, plus: every
 // vertex of a triangle lies in the domain the tests look at.
-void validateSurface(const SurfaceMesh& surface, const DomainLabels& domain) {
+// Locked vertices may lie outside the domain: they never move, and every
+// test of a modification near them that reaches beyond the domain refuses
+// it. So a block's domain need only cover its window, not the far ends of
+// long locked triangles it loads as context (block_stage.cpp).
+void validateSurface(const SurfaceMesh& surface, const DomainLabels& domain, const SimplifyOptions& options) {
   const size_t vertexCount = surface.vertices.size();
+  std::vector<uint8_t> locked(vertexCount, 0);
+  for (int32_t v : options.lockedVertices) {
+    if (v >= 0 && static_cast<size_t>(v) < vertexCount) locked[static_cast<size_t>(v)] = 1;
+  }
+  for (int32_t t : options.lockedTriangles) {
+    if (t < 0 || static_cast<size_t>(t) >= surface.triangles.size()) continue;
+    for (int32_t v : surface.triangles[static_cast<size_t>(t)]) {
+      if (v >= 0 && static_cast<size_t>(v) < vertexCount) locked[static_cast<size_t>(v)] = 1;
+    }
+  }
   if (vertexCount >= static_cast<size_t>(INT32_MAX) || surface.triangles.size() * 3 >= static_cast<size_t>(INT32_MAX)) {
     throw InputError(fmt::format("simplify: mesh with {} vertices and {} triangles is too large", vertexCount,
                                  surface.triangles.size()));
@@ -988,7 +1002,7 @@ void validateSurface(const SurfaceMesh& surface, const DomainLabels& domain) {
         throw InputError(fmt::format("simplify: triangle {} has vertex index {} out of range 0..{}", t, v, vertexCount));
       }
       const Vec3& p = surface.vertices[static_cast<size_t>(v)];
-      if (!insideDomainBox(domain, p)) {
+      if (!locked[static_cast<size_t>(v)] && !insideDomainBox(domain, p)) {
         throw InputError(fmt::format("simplify: vertex {} at ({}, {}, {}) lies outside the label volume's domain; "
                                      "is the mesh from this volume?",
                                      v, p[0], p[1], p[2]));
@@ -1178,7 +1192,7 @@ SimplifyResult simplifySurface(SurfaceMesh& surface, const DomainLabels& domain,
   // Validate against the caller's numbering, then work on a copy renumbered
   // in Morton order of position: neighbours in space are neighbours in
   // memory, which the tests' many small lookups need.
-  validateSurface(surface, domain);
+  validateSurface(surface, domain, options);
   const SpatialOrder order = spatialOrder(surface, domain);
   std::vector<uint64_t> inputIds = std::move(surface.vertexIds);
   EditableMesh mesh(permuted(surface, order));
@@ -1267,6 +1281,10 @@ SimplifyResult simplifySurface(SurfaceMesh& surface, const DomainLabels& domain,
     for (const auto& edge : pending) {
       const int32_t a = edge[0], b = edge[1];
       if (!mesh.vertexAlive(a) || !mesh.vertexAlive(b)) continue;
+      // Two fixed ends never collapse (placement rule). A block's locked
+      // margin holds most of its edges: in the first block pass on 100x100x71,
+      // 13.7 M of the 15.8 M collapses tried were refused by the rule.
+      if (shared.kindOf(a) == VertexKind::kFixed && shared.kindOf(b) == VertexKind::kFixed) continue;
       const int32_t owner = shared.owner[static_cast<size_t>(a)];
       if (owner < 0 || shared.owner[static_cast<size_t>(b)] != owner) {
         keep.push_back(edge);

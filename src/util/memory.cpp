@@ -2,6 +2,8 @@
 
 #include <fmt/format.h>
 
+#include <malloc.h>
+
 #include <cctype>
 #include <cmath>
 #include <fstream>
@@ -24,6 +26,12 @@ int64_t statusField(const char* name) {
 
 int64_t peakResidentBytes() { return statusField("VmHWM"); }
 int64_t residentBytes() { return statusField("VmRSS"); }
+
+void releaseFreeHeap() {
+#ifdef __GLIBC__
+  malloc_trim(0);
+#endif
+}
 
 std::string formatBytes(int64_t bytes) {
   const char* units[] = {"B", "KiB", "MiB", "GiB", "TiB"};

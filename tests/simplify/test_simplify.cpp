@@ -168,6 +168,33 @@ TEST(Simplify, BadInputIsRejected) {
   EXPECT_THROW(simplifySurface(copy, domain, options), ConfigError);
 }
 
+// A block loads long locked triangles as context: their far vertices may lie
+// beyond its domain. They stay where they are, modifications reaching past
+// the domain are refused, and the result still separates the whole volume.
+TEST(Simplify, LockedVerticesMayLieOutsideTheDomain) {
+  MemoryVolume volume = synthVolume(SynthShape::kSphere, {16, 16, 16});
+  const SurfaceMesh input = extractMidpointSurface(volume).mesh;
+  const DomainLabels whole = DomainLabels::fromVolume(volume);
+  const DomainLabels half = whole.crop({0, 0, 0}, {9, 16, 16});  // voxels x < 9: vertices up to x = 8
+  SurfaceMesh mesh = input;
+  SimplifyOptions options;
+  for (size_t v = 0; v < mesh.vertices.size(); ++v) {
+    if (!insideDomainBox(half, mesh.vertices[v])) options.lockedVertices.push_back(static_cast<int32_t>(v));
+  }
+  ASSERT_FALSE(options.lockedVertices.empty());
+  SurfaceMesh unlocked = input;
+  EXPECT_THROW(simplifySurface(unlocked, half), InputError);  // outside and free: not from this domain
+  const SimplifyResult result = simplifySurface(mesh, half, options);
+  for (int32_t v : options.lockedVertices) {
+    const int32_t out = result.vertexMap[static_cast<size_t>(v)];
+    ASSERT_GE(out, 0);
+    EXPECT_EQ(mesh.vertices[static_cast<size_t>(out)], input.vertices[static_cast<size_t>(v)]);
+  }
+  EXPECT_GT(result.stats.collapsesAccepted, 0);
+  EXPECT_LT(mesh.triangles.size(), input.triangles.size());
+  expectSeparates(volume, mesh);
+}
+
 // The slab-parallel phases give the same mesh for any thread count.
 TEST(Simplify, ParallelSlabsAreDeterministic) {
   MemoryVolume volume = synthVolume(SynthShape::kVoronoi, {40, 14, 12}, 12);

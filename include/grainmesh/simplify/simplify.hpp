@@ -88,12 +88,15 @@ struct SimplifyOptions {
   // at most this (0: none; simplification stops when nothing more can go).
   // Exact in a serial run; a parallel run checks it between phases.
   int64_t targetTriangles = 0;
-  // Slab parallelism: slabs of this many index cells along the longest axis;
-  // meshes under parallelMinTriangles run serially. 0 disables slabs.
-  int slabCells = 12;
+  // Slab parallelism: slabs of this many index cells (12 voxels) along the
+  // longest axis; meshes under parallelMinTriangles run serially. 0 disables
+  // slabs.
+  int slabCells = 6;
   int64_t parallelMinTriangles = 200000;
-  // Edge of the self-intersection index cells, in voxels.
-  double indexCellVoxels = 1.0;
+  // Edge of the self-intersection index cells, in voxels. 2 rather than 1:
+  // an eighth of the cells (24 bytes each, empty or not) and fewer repeated
+  // entries per query, about 8% faster (docs/benchmark_log.md, session 6).
+  double indexCellVoxels = 2.0;
   // Time every test (a few percent of overhead).
   bool timeTests = true;
 };
