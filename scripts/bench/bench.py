@@ -502,6 +502,12 @@ def main():
     # quarter of the tantalum size, two scaling steps.
     names = args.only or list(CASES)
     failures = 0
+    suite_started = time.monotonic()
+    suite_record = {"case": "suite_quick" if args.quick else "suite", "quick": args.quick, "machine": machine(),
+                    "commit": git_commit(),
+                    "date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+                    "load_average_before": list(os.getloadavg()), "threads": args.threads}
+    case_seconds = {}
     for name in names:
         started = time.monotonic()
         print(f"bench: {name} ...", flush=True)
@@ -521,6 +527,18 @@ def main():
         temporary.write_text(json.dumps(record, indent=2) + "\n")
         temporary.replace(path)
         print(f"bench: {name} done in {record['seconds']:.1f} s -> {path}", flush=True)
+        case_seconds[name] = record["seconds"]
+    if not args.only:
+        # The whole suite's own time (issue 7: quick under 10 minutes, full
+        # under an hour), setup and build excluded.
+        suite_record["result"] = {"cases": case_seconds, "failures": failures,
+                                  "wall_seconds": time.monotonic() - suite_started}
+        suite_record["seconds"] = suite_record["result"]["wall_seconds"]
+        path = bench.results / f"{suite_record['case']}.json"
+        temporary = path.with_suffix(".json.tmp")
+        temporary.write_text(json.dumps(suite_record, indent=2) + "\n")
+        temporary.replace(path)
+        print(f"bench: the suite took {suite_record['seconds']:.1f} s -> {path}", flush=True)
     if not args.no_report:
         subprocess.run([sys.executable, str(Path(__file__).with_name("report.py")), "--results", args.results],
                        check=True)

@@ -736,6 +736,39 @@ class Report:
         self.out()
 
     # ---- the document ---------------------------------------------------------
+    def suite(self):
+        limits = {"suite_quick": ("`scripts/bench.sh --quick` in under 10 minutes", 600),
+                  "suite": ("`scripts/bench.sh` (full) in under an hour", 3600)}
+        measured = [name for name in limits if name in self.results]
+        for name, (text, limit) in limits.items():
+            if name not in self.results:
+                self.targets.append((7, text, "", "", "not measured: no whole-suite result in bench/results"))
+                continue
+            record = self.results[name]
+            seconds = record["result"]["wall_seconds"]
+            self.target(7, text + f" ({record['date']}, commit {record['commit']})", "",
+                        f"{pretty_duration(seconds)} ({seconds:.0f} s)", seconds <= limit and
+                        record["result"]["failures"] == 0)
+        if not measured:
+            return
+        self.out("## The suite's own time")
+        self.out()
+        self.out("Wall time of each case in the last whole-suite runs (`bench.py` without `--only`; setup and build "
+                 "excluded). A case rerun alone later has its own date in its section.")
+        self.out()
+        cases = []
+        for name in measured:
+            for case in self.results[name]["result"]["cases"]:
+                if case not in cases:
+                    cases.append(case)
+        rows = []
+        for case in cases:
+            rows.append([case] + [fmt_s(self.results[name]["result"]["cases"].get(case)) for name in measured])
+        rows.append(["**all**"] + [fmt_s(self.results[name]["result"]["wall_seconds"]) for name in measured])
+        self.table(["case"] + [("quick" if name == "suite_quick" else "full") +
+                               f" ({self.results[name]['date']}, {self.results[name]['commit']})"
+                               for name in measured], rows)
+
     def render(self):
         body_start = len(self.lines)
         self.figures()
@@ -748,6 +781,7 @@ class Report:
         self.real_pipeline()
         self.peers()
         self.scaling()
+        self.suite()
         body = self.lines[body_start:]
         self.lines = self.lines[:body_start]
         header = [
