@@ -255,9 +255,16 @@ void BlockStore::forEachChunk(const std::function<void(int64_t, const SurfaceMes
   MDB_cursor* cursor = nullptr;
   check(mdb_cursor_open(txn.txn, impl_->chunks, &cursor), "open cursor");
   MDB_val k{}, v{};
+  // Reading faults in the map's pages and their neighbours (about 1.1 GB of
+  // a 1.9 GB store for 2 M live triangles): drop them as we go.
+  int64_t sinceRelease = 0;
   try {
     for (int rc = mdb_cursor_get(cursor, &k, &v, MDB_FIRST); rc == MDB_SUCCESS;
          rc = mdb_cursor_get(cursor, &k, &v, MDB_NEXT)) {
+      if (++sinceRelease == 1024) {
+        releaseMappedPages();
+        sinceRelease = 0;
+      }
       if (k.mv_size != 12) throw InputError("block store: corrupt chunk key");
       const auto cell = static_cast<int64_t>(getBigEndian(static_cast<const uint8_t*>(k.mv_data), 8));
       visit(cell, decodeBlockChunk({static_cast<const uint8_t*>(v.mv_data), v.mv_size}));
