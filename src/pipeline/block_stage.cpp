@@ -434,7 +434,7 @@ BlockBuildStats buildBlockStore(const FacetStore& facets, const VolumeHeader& he
     ++stats.flushes;
     buffered = 0;
     store.releaseMappedPages();
-    if (options.afterFlush) options.afterFlush();
+    if (options.releaseFacetPages) options.releaseFacetPages();
   };
   facets.forEach([&](int64_t, const FacetRecord& record) {
     const SurfaceMesh& mesh = record.mesh;
@@ -454,7 +454,11 @@ BlockBuildStats buildBlockStore(const FacetStore& facets, const VolumeHeader& he
     stats.triangles += static_cast<int64_t>(mesh.triangles.size());
     buffered += static_cast<int64_t>(mesh.triangles.size());
     ++stats.facets;
-    if (buffered >= options.bufferTriangles) flush();
+    if (buffered >= options.bufferTriangles) {
+      flush();
+    } else if (stats.facets % BlockBuildOptions::kReleaseFacets == 0 && options.releaseFacetPages) {
+      options.releaseFacetPages();
+    }
   });
   flush();
   stats.seconds = since(start);

@@ -596,7 +596,7 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
         buildOptions.layout = blockStoreLayout(header);
         buildOptions.bufferTriangles =
             std::clamp<int64_t>((memoryLimit - kBaseBytes) / 3 / kBufferedTriangleBytes, 1 << 14, 1 << 22);
-        buildOptions.afterFlush = [&] { releaseFileMappings(facetData); };
+        buildOptions.releaseFacetPages = [&] { releaseFileMappings(facetData); };
         const BlockBuildStats built = buildBlockStore(store, header, blocks, buildOptions);
         releaseFileMappings(facetData);
         json details = {{"facets", built.facets},
