@@ -478,6 +478,13 @@ def git_commit():
         return "unknown"
 
 
+def write_record(path, record):
+    """Atomically: a stopped suite leaves the previous record, never half of one."""
+    temporary = path.with_suffix(".json.tmp")
+    temporary.write_text(json.dumps(record, indent=2) + "\n")
+    temporary.replace(path)
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="the subset that finishes in a few minutes")
@@ -523,9 +530,7 @@ def main():
         record["seconds"] = time.monotonic() - started
         suffix = "-quick" if args.quick else ""
         path = bench.results / f"{name}{suffix}.json"
-        temporary = path.with_suffix(".json.tmp")
-        temporary.write_text(json.dumps(record, indent=2) + "\n")
-        temporary.replace(path)
+        write_record(path, record)
         print(f"bench: {name} done in {record['seconds']:.1f} s -> {path}", flush=True)
         case_seconds[name] = record["seconds"]
     if not args.only:
@@ -535,9 +540,7 @@ def main():
                                   "wall_seconds": time.monotonic() - suite_started}
         suite_record["seconds"] = suite_record["result"]["wall_seconds"]
         path = bench.results / f"{suite_record['case']}.json"
-        temporary = path.with_suffix(".json.tmp")
-        temporary.write_text(json.dumps(suite_record, indent=2) + "\n")
-        temporary.replace(path)
+        write_record(path, suite_record)
         print(f"bench: the suite took {suite_record['seconds']:.1f} s -> {path}", flush=True)
     if not args.no_report:
         subprocess.run([sys.executable, str(Path(__file__).with_name("report.py")), "--results", args.results],

@@ -32,6 +32,22 @@ constexpr double kInfinity = std::numeric_limits<double>::infinity();
 constexpr const char* kStoreName = "block store";
 void check(int rc, const std::string& what) { lmdb_records::check(rc, kStoreName, what); }
 
+// Reads and writes through LMDB's map fault its pages in, with their
+// neighbours, far faster than a unit of work ends: loops over records drop
+// them every `every` records (tick() says when).
+class PageReleaseCadence {
+ public:
+  explicit PageReleaseCadence(int64_t every) : every_(every) {}
+  bool tick() {
+    if (++count_ < every_) return false;
+    count_ = 0;
+    return true;
+  }
+
+ private:
+  int64_t every_, count_ = 0;
+};
+
 using lmdb_records::getBigEndian;
 using lmdb_records::putBigEndian;
 std::array<uint8_t, 8> cellKey(int64_t cell) {
@@ -255,16 +271,13 @@ void BlockStore::forEachChunk(const std::function<void(int64_t, const SurfaceMes
   MDB_cursor* cursor = nullptr;
   check(mdb_cursor_open(txn.txn, impl_->chunks, &cursor), "open cursor");
   MDB_val k{}, v{};
-  // Reading faults in the map's pages and their neighbours (about 1.1 GB of
-  // a 1.9 GB store for 2 M live triangles): drop them as we go.
-  int64_t sinceRelease = 0;
+  // A whole read faulted in about 1.1 GB of a 1.9 GB store holding 2 M
+  // live triangles.
+  PageReleaseCadence release(1024);
   try {
     for (int rc = mdb_cursor_get(cursor, &k, &v, MDB_FIRST); rc == MDB_SUCCESS;
          rc = mdb_cursor_get(cursor, &k, &v, MDB_NEXT)) {
-      if (++sinceRelease == 1024) {
-        releaseMappedPages();
-        sinceRelease = 0;
-      }
+      if (release.tick()) releaseMappedPages();
       if (k.mv_size != 12) throw InputError("block store: corrupt chunk key");
       const auto cell = static_cast<int64_t>(getBigEndian(static_cast<const uint8_t*>(k.mv_data), 8));
       visit(cell, decodeBlockChunk({static_cast<const uint8_t*>(v.mv_data), v.mv_size}));
@@ -289,11 +302,9 @@ void BlockStore::update(std::span<const int64_t> replaced, std::span<const std::
   Txn txn(kStoreName, impl_->env, 0);
   // The writes read B-tree pages through the map: release them every so
   // often (the transaction's own dirty pages are in heap memory).
-  int64_t sinceRelease = 0;
+  PageReleaseCadence release(256);
   auto releaseNowAndThen = [&] {
-    if (++sinceRelease < 256) return;
-    releaseMappedPages();
-    sinceRelease = 0;
+    if (release.tick()) releaseMappedPages();
   };
   for (int64_t cell : replaced) {
     releaseNowAndThen();
@@ -802,14 +813,9 @@ class BlockRunner {
     }
     SurfaceMesh mesh;
     std::unordered_map<uint64_t, int32_t> indexOfId;
-    int64_t sinceRelease = 0;
+    PageReleaseCadence release(128);  // as we go, not only at the end
     for (int64_t cell : loadedCells) {
-      // LMDB's reads fault in neighbouring pages of the map too: drop them
-      // as we go, not only at the end.
-      if (++sinceRelease == 128) {
-        store_.releaseMappedPages();
-        sinceRelease = 0;
-      }
+      if (release.tick()) store_.releaseMappedPages();
       store_.forEachChunk(cell, [&](const SurfaceMesh& chunk) {
         std::vector<int32_t> remap(chunk.vertices.size());
         for (size_t v = 0; v < chunk.vertices.size(); ++v) {

@@ -969,24 +969,37 @@ EdgeList allEdges(const EditableMesh& mesh) {
   return edges;
 }
 
-// The checks EditableMesh makes, in the caller's numbering, plus: every
-// vertex of a triangle lies in the domain the tests look at.
-// Locked vertices may lie outside the domain: they never move, and every
-// test of a modification near them that reaches beyond the domain refuses
-// it. So a block's domain need only cover its window, not the far ends of
-// long locked triangles it loads as context (block_stage.cpp).
-void validateSurface(const SurfaceMesh& surface, const DomainLabels& domain, const SimplifyOptions& options) {
+// The vertices the caller locks (lockedVertices and the corners of
+// lockedTriangles), in its numbering. Throws ConfigError for an entry out of
+// range; corners out of range are left to validateSurface.
+std::vector<uint8_t> lockedInputVertices(const SurfaceMesh& surface, const SimplifyOptions& options) {
   const size_t vertexCount = surface.vertices.size();
   std::vector<uint8_t> locked(vertexCount, 0);
   for (int32_t v : options.lockedVertices) {
-    if (v >= 0 && static_cast<size_t>(v) < vertexCount) locked[static_cast<size_t>(v)] = 1;
+    if (v < 0 || static_cast<size_t>(v) >= vertexCount) {
+      throw ConfigError(fmt::format("simplify: locked vertex {} out of range 0..{}", v, vertexCount));
+    }
+    locked[static_cast<size_t>(v)] = 1;
   }
   for (int32_t t : options.lockedTriangles) {
-    if (t < 0 || static_cast<size_t>(t) >= surface.triangles.size()) continue;
+    if (t < 0 || static_cast<size_t>(t) >= surface.triangles.size()) {
+      throw ConfigError(fmt::format("simplify: locked triangle {} out of range 0..{}", t, surface.triangles.size()));
+    }
     for (int32_t v : surface.triangles[static_cast<size_t>(t)]) {
       if (v >= 0 && static_cast<size_t>(v) < vertexCount) locked[static_cast<size_t>(v)] = 1;
     }
   }
+  return locked;
+}
+
+// The checks EditableMesh makes, in the caller's numbering, plus: every
+// vertex of a triangle lies in the domain the tests look at. Locked vertices
+// may lie outside it: they never move, and every test of a modification near
+// them that reaches beyond the domain refuses it. So a block's domain need
+// only cover its window, not the far ends of long locked triangles it loads
+// as context (block_stage.cpp).
+void validateSurface(const SurfaceMesh& surface, const DomainLabels& domain, const std::vector<uint8_t>& locked) {
+  const size_t vertexCount = surface.vertices.size();
   if (vertexCount >= static_cast<size_t>(INT32_MAX) || surface.triangles.size() * 3 >= static_cast<size_t>(INT32_MAX)) {
     throw InputError(fmt::format("simplify: mesh with {} vertices and {} triangles is too large", vertexCount,
                                  surface.triangles.size()));
@@ -1192,7 +1205,8 @@ SimplifyResult simplifySurface(SurfaceMesh& surface, const DomainLabels& domain,
   // Validate against the caller's numbering, then work on a copy renumbered
   // in Morton order of position: neighbours in space are neighbours in
   // memory, which the tests' many small lookups need.
-  validateSurface(surface, domain, options);
+  const std::vector<uint8_t> lockedInput = lockedInputVertices(surface, options);
+  validateSurface(surface, domain, lockedInput);
   const SpatialOrder order = spatialOrder(surface, domain);
   std::vector<uint64_t> inputIds = std::move(surface.vertexIds);
   EditableMesh mesh(permuted(surface, order));
@@ -1228,17 +1242,8 @@ SimplifyResult simplifySurface(SurfaceMesh& surface, const DomainLabels& domain,
   Shared shared{mesh, domain, options, TriangleIndex(boxMin, boxMax, cellSize), {}, {}, {}, {}, {}};
   shared.progress = &progress;
   shared.locked.assign(static_cast<size_t>(vertexCount), 0);
-  for (int32_t v : options.lockedVertices) {
-    if (v < 0 || v >= vertexCount) {
-      throw ConfigError(fmt::format("simplify: locked vertex {} out of range 0..{}", v, vertexCount));
-    }
-    shared.locked[static_cast<size_t>(order.vertexRank[static_cast<size_t>(v)])] = 1;
-  }
-  for (int32_t t : options.lockedTriangles) {
-    if (t < 0 || t >= mesh.triangleSlots()) {
-      throw ConfigError(fmt::format("simplify: locked triangle {} out of range 0..{}", t, mesh.triangleSlots()));
-    }
-    for (int32_t v : mesh.triangle(order.triangleRank[static_cast<size_t>(t)])) shared.locked[static_cast<size_t>(v)] = 1;
+  for (size_t v = 0; v < lockedInput.size(); ++v) {
+    if (lockedInput[v]) shared.locked[static_cast<size_t>(order.vertexRank[v])] = 1;
   }
   shared.kind.resize(static_cast<size_t>(vertexCount));
   tbb::parallel_for(tbb::blocked_range<int32_t>(0, vertexCount, 4096), [&](const tbb::blocked_range<int32_t>& r) {
