@@ -768,6 +768,10 @@ class Report:
         self.table(["case"] + [("quick" if name == "suite_quick" else "full") +
                                f" ({self.results[name]['date']}, {self.results[name]['commit']})"
                                for name in measured], rows)
+        for name in measured:
+            if self.results[name].get("note"):
+                self.out(f"Note on the {'quick' if name == 'suite_quick' else 'full'} run: {self.results[name]['note']}")
+                self.out()
 
     def render(self):
         body_start = len(self.lines)
