@@ -375,6 +375,18 @@ class Report:
         self.target(6, "800x213x71 run: verified, at least 10x fewer triangles", "10.3x",
                     where + f"{reduction:.1f}x, {'PASS' if verify.get('passed') else 'FAIL or not run'}",
                     ok and reduction >= 10 if full else None)
+        # Per-facet + glue against the in-memory whole-surface result on the same input (the voronoi case).
+        _, memory = self.case("voronoi")
+        if memory and memory.get("size") == r["size"]:
+            in_memory = memory["simplify"]["report"]["output_triangles"]
+            memory_ok = memory["verify_simplified"]["summary"].get("violations") == 0
+            gap = abs(out - in_memory) / max(1, in_memory)
+            self.target(6, "800x213x71: run (per facet + glue) and in-memory result both 0 violations, triangle counts "
+                        "within 5%", "", where + f"{fmt_int(out)} vs {fmt_int(in_memory)} ({100 * gap:.1f}%), "
+                        f"{'both 0 violations' if ok and memory_ok else 'violations'}",
+                        ok and memory_ok and gap <= 0.05 if full else None)
+        self.targets.append((6, "1024x1024x256, about 60,000 grains, `memory_limit = \"2GiB\"`: peak RSS at most "
+                             "2 GiB, verified", "", "", "not attempted (benchmark_log.md, session 7)"))
 
     def cluster(self):
         record, r = self.case("cluster")

@@ -3,19 +3,18 @@
 #include <fmt/format.h>
 #include <lmdb.h>
 #include <spdlog/spdlog.h>
-#include <sys/mman.h>
 
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstring>
-#include <fstream>
 #include <limits>
 #include <map>
 #include <sstream>
 #include <unordered_map>
 
 #include "grainmesh/errors.hpp"
+#include "grainmesh/util/memory.hpp"
 #include "pipeline/lmdb_records.hpp"
 #include "grainmesh/simplify/collision.hpp"
 
@@ -161,24 +160,6 @@ SurfaceMesh decodeBlockChunk(std::span<const uint8_t> bytes) {
   lmdb_records::readMeshArrays(reader, vertices, triangles, chunk, kStoreName);
   if (!reader.atEnd()) throw InputError("block store: trailing bytes in a chunk");
   return chunk;
-}
-
-void releaseFileMappings(const std::filesystem::path& file) {
-  std::error_code error;
-  const std::filesystem::path target = std::filesystem::weakly_canonical(file, error);
-  if (error) return;
-  std::ifstream maps("/proc/self/maps");
-  std::string line;
-  while (std::getline(maps, line)) {
-    // start-end perms offset dev inode path
-    const size_t slash = line.find('/');
-    if (slash == std::string::npos || line.compare(slash, std::string::npos, target.string()) != 0) continue;
-    uintptr_t start = 0, end = 0;
-    if (std::sscanf(line.c_str(), "%lx-%lx", &start, &end) != 2 || end <= start) continue;
-    // Read-only shared file pages: dropping them only costs a re-read from
-    // the page cache at the next access.
-    madvise(reinterpret_cast<void*>(start), end - start, MADV_DONTNEED);
-  }
 }
 
 struct BlockStore::Impl {

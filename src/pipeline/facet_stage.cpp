@@ -32,6 +32,9 @@ uint64_t pairKey(const std::array<int32_t, 2>& labels) {
 // triangles to simplify and the voxels of the layers to extract.
 constexpr double kUnitCostPerCube = 4.8;
 constexpr double kUnitCostPerLayerVoxel = 0.05;
+// A batch is stored in transactions of about this size: LMDB's written
+// pages stay resident until the store drops them after a commit.
+constexpr int64_t kStoreTransactionBytes = int64_t{32} << 20;
 
 // The triangles of one facet seen so far, with its own vertex numbering.
 struct OpenFacet {
@@ -266,7 +269,11 @@ FacetStageStats runFacetStage(VolumeReader& volume, const FacetIndex& index, Fac
       openTriangles -= output.records[i].inputTriangles;
       open.erase(batch[i]);
     }
-    store.putBatch(entries);
+    // Each record depends on its facet alone, so a crash between two commits
+    // only leaves fewer facets to redo.
+    FacetPutOptions putOptions;
+    putOptions.transactionBytes = kStoreTransactionBytes;
+    store.putBatch(entries, putOptions);
     stats.storeSeconds += since(storeStart);
     ++stats.batches;
     facetsDone += static_cast<int64_t>(batch.size());

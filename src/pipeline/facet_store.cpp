@@ -5,8 +5,10 @@
 
 #include <array>
 #include <cstring>
+#include <optional>
 
 #include "grainmesh/errors.hpp"
+#include "grainmesh/util/memory.hpp"
 #include "pipeline/lmdb_records.hpp"
 
 namespace grainmesh {
@@ -95,17 +97,30 @@ FacetStore::FacetStore(const std::filesystem::path& folder, const FacetStoreOpti
 
 FacetStore::~FacetStore() = default;
 
-void FacetStore::putBatch(std::span<const std::pair<int64_t, const FacetRecord*>> records) {
-  Txn txn(kStoreName, impl_->env, 0);
+void FacetStore::putBatch(std::span<const std::pair<int64_t, const FacetRecord*>> records,
+                          const FacetPutOptions& options) {
+  std::optional<Txn> txn;
+  int64_t pending = 0;
   for (const auto& [id, record] : records) {
+    if (!txn) txn.emplace(kStoreName, impl_->env, 0);
     std::vector<uint8_t> bytes = encodeFacetRecord(*record);
     auto key = facetKey(id);
     MDB_val k{key.size(), key.data()};
     MDB_val v{bytes.size(), bytes.data()};
-    check(mdb_put(txn.txn, impl_->facets, &k, &v, 0), fmt::format("write facet {}", id));
+    check(mdb_put(txn->txn, impl_->facets, &k, &v, 0), fmt::format("write facet {}", id));
+    pending += static_cast<int64_t>(bytes.size());
+    if (options.transactionBytes > 0 && pending >= options.transactionBytes) {
+      txn->commit();
+      txn.reset();
+      releaseMappedPages();
+      pending = 0;
+    }
   }
-  txn.commit();
+  if (txn) txn->commit();
+  if (options.transactionBytes > 0) releaseMappedPages();
 }
+
+void FacetStore::releaseMappedPages() const { releaseFileMappings(impl_->folder / "data.mdb"); }
 
 std::optional<FacetRecord> FacetStore::get(int64_t facetId) const {
   Txn txn(kStoreName, impl_->env, MDB_RDONLY);

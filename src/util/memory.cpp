@@ -3,9 +3,11 @@
 #include <fmt/format.h>
 
 #include <malloc.h>
+#include <sys/mman.h>
 
 #include <cctype>
 #include <cmath>
+#include <cstdio>
 #include <fstream>
 #include <string>
 
@@ -31,6 +33,24 @@ void releaseFreeHeap() {
 #ifdef __GLIBC__
   malloc_trim(0);
 #endif
+}
+
+void releaseFileMappings(const std::filesystem::path& file) {
+  std::error_code error;
+  const std::filesystem::path target = std::filesystem::weakly_canonical(file, error);
+  if (error) return;
+  std::ifstream maps("/proc/self/maps");
+  std::string line;
+  while (std::getline(maps, line)) {
+    // start-end perms offset dev inode path
+    const size_t slash = line.find('/');
+    if (slash == std::string::npos || line.compare(slash, std::string::npos, target.string()) != 0) continue;
+    uintptr_t start = 0, end = 0;
+    if (std::sscanf(line.c_str(), "%lx-%lx", &start, &end) != 2 || end <= start) continue;
+    // Read-only shared file pages: dropping them only costs a re-read from
+    // the page cache at the next access.
+    madvise(reinterpret_cast<void*>(start), end - start, MADV_DONTNEED);
+  }
 }
 
 std::string formatBytes(int64_t bytes) {

@@ -61,6 +61,34 @@ TEST(FacetStore, RecordsRoundTripAcrossReopening) {
   EXPECT_FALSE(store.getMeta("other").has_value());
 }
 
+TEST(FacetStore, BoundedTransactionsKeepTheRecordsCommittedBeforeAFailure) {
+  testing::ScratchDir scratch;
+  const FacetRecord r1 = sampleRecord(1, 3), r2 = sampleRecord(2, 5);
+  FacetRecord broken = sampleRecord(4, 2);
+  broken.hookFlags.pop_back();  // inconsistent: encoding throws
+  const std::vector<std::pair<int64_t, const FacetRecord*>> batch = {{1, &r1}, {2, &r2}, {4, &broken}};
+  {
+    // One transaction: all or nothing.
+    FacetStore store(scratch / "atomic");
+    EXPECT_THROW(store.putBatch(batch), std::invalid_argument);
+    EXPECT_EQ(store.size(), 0);
+  }
+  // A commit after every record: the two whole records before the failure stay.
+  FacetStore store(scratch / "bounded");
+  FacetPutOptions options;
+  options.transactionBytes = 1;
+  EXPECT_THROW(store.putBatch(batch, options), std::invalid_argument);
+  EXPECT_EQ(store.ids(), (std::vector<int64_t>{1, 2}));
+  expectSame(*store.get(2), r2);
+  // Larger transactions store the same bytes.
+  options.transactionBytes = 1 << 20;
+  const std::vector<std::pair<int64_t, const FacetRecord*>> good = {{1, &r1}, {2, &r2}};
+  FacetStore other(scratch / "large");
+  other.putBatch(good, options);
+  expectSame(*other.get(1), r1);
+  expectSame(*other.get(2), r2);
+}
+
 TEST(FacetStore, CorruptRecordsAreInputErrors) {
   std::vector<uint8_t> bytes = encodeFacetRecord(sampleRecord(2, 3));
   EXPECT_NO_THROW(decodeFacetRecord(bytes));

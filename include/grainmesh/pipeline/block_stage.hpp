@@ -122,9 +122,6 @@ class BlockStore {
 std::vector<uint8_t> encodeBlockChunk(const SurfaceMesh& chunk);
 SurfaceMesh decodeBlockChunk(std::span<const uint8_t> bytes);
 
-// Drops every mapping of `file` from this process's resident set (e.g. a
-// FacetStore's data.mdb after a full read); no effect when it is not mapped.
-void releaseFileMappings(const std::filesystem::path& file);
 
 struct BlockBuildOptions {
   BlockStoreLayout layout;

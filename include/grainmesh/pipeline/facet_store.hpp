@@ -30,6 +30,14 @@ struct FacetStoreOptions {
   uint64_t mapSizeBytes = uint64_t{1} << 40;
 };
 
+struct FacetPutOptions {
+  // Commit whenever the open transaction holds this many record bytes, and
+  // drop the store's mapped pages after each commit (LMDB leaves the pages
+  // it writes resident). 0: one transaction for the whole batch (all or
+  // nothing). Either way every record is stored whole or not at all.
+  int64_t transactionBytes = 0;
+};
+
 class FacetStore {
  public:
   // Opens (creating if needed) the store in `folder`. Throws ResourceError.
@@ -38,8 +46,10 @@ class FacetStore {
   FacetStore(const FacetStore&) = delete;
   FacetStore& operator=(const FacetStore&) = delete;
 
-  // Writes all records in one transaction (all or nothing).
-  void putBatch(std::span<const std::pair<int64_t, const FacetRecord*>> records);
+  // Writes the records (see FacetPutOptions for the transactions).
+  void putBatch(std::span<const std::pair<int64_t, const FacetRecord*>> records, const FacetPutOptions& options = {});
+  // Drops the store file's pages from this process's resident set.
+  void releaseMappedPages() const;
   std::optional<FacetRecord> get(int64_t facetId) const;
   bool contains(int64_t facetId) const;
   // Ids of every stored facet, ascending.

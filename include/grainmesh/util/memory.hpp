@@ -1,5 +1,6 @@
 #pragma once
 #include <cstdint>
+#include <filesystem>
 #include <string>
 
 namespace grainmesh {
@@ -13,6 +14,10 @@ int64_t residentBytes();
 // stage's peak stands on that garbage. Once per stage: after every unit of
 // work it cost a third more time (pages freed, then faulted in again).
 void releaseFreeHeap();
+// Drops every mapping of `file` from this process's resident set (an LMDB
+// store's data.mdb: LMDB leaves the pages it reads or writes mapped); no
+// effect when it is not mapped. Costs a page-cache re-read at the next access.
+void releaseFileMappings(const std::filesystem::path& file);
 // "1.5 GiB"-style text.
 std::string formatBytes(int64_t bytes);
 // Parses "2GiB", "512MiB", "1.5 GB", "1000000" (bytes); throws ConfigError.
