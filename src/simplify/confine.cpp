@@ -115,4 +115,45 @@ bool triangleMeetsForeignTetrahedron(const DomainLabels& domain, const Vec3& a, 
   return false;
 }
 
+bool pointInForeignTetrahedron(const DomainLabels& domain, const Vec3& p, const std::array<int32_t, 2>& allowed) {
+  const VolumeHeader& header = domain.header();
+  std::array<int64_t, 3> first{}, last{};
+  for (int axis = 0; axis < 3; ++axis) {
+    // The cubes whose closed box may hold p, widened so rounding only adds.
+    const double index = (p[axis] - header.origin[axis]) / header.spacing[axis];
+    if (!std::isfinite(index)) return true;
+    first[axis] = static_cast<int64_t>(std::floor(index - 1e-6));
+    last[axis] = static_cast<int64_t>(std::floor(index + 1e-6));
+    if (first[axis] < domain.cubeBegin()[axis] || last[axis] > domain.cubeEnd()[axis] - 1) return true;
+  }
+  for (int64_t z = first[2]; z <= last[2]; ++z) {
+    for (int64_t y = first[1]; y <= last[1]; ++y) {
+      for (int64_t x = first[0]; x <= last[0]; ++x) {
+        int32_t labels[8];
+        bool foreign = false;
+        for (int k = 0; k < 8; ++k) {
+          const auto o = cubeCornerOffset(k);
+          labels[k] = domain.label(x + o[0], y + o[1], z + o[2]);
+          foreign |= labels[k] != allowed[0] && labels[k] != allowed[1];
+        }
+        if (!foreign) continue;
+        for (const auto& tet : cubeTetrahedra(domain.cubeParity(x, y, z))) {
+          bool tetForeign = false;
+          for (int corner : tet) tetForeign |= labels[corner] != allowed[0] && labels[corner] != allowed[1];
+          if (!tetForeign) continue;
+          Vec3 points[4];
+          for (int i = 0; i < 4; ++i) {
+            const auto o = cubeCornerOffset(tet[i]);
+            points[i] = domain.vertexPosition(x + o[0], y + o[1], z + o[2]);
+          }
+          if (locatePointInTetrahedron(p, points[0], points[1], points[2], points[3]) != TetrahedronLocation::kOutside) {
+            return true;
+          }
+        }
+      }
+    }
+  }
+  return false;
+}
+
 }  // namespace grainmesh

@@ -992,6 +992,22 @@ std::vector<uint8_t> lockedInputVertices(const SurfaceMesh& surface, const Simpl
   return locked;
 }
 
+// Confined simplification: a triangle with a corner in a closed foreign
+// tetrahedron can never change (the confinement refuses it), so its corners
+// are locked and no modification around it is tried. Cuts the per-facet
+// stage's refused tries; the result only differs in which tries are made.
+void lockForeignContacts(const SurfaceMesh& surface, const DomainLabels& domain, const std::array<int32_t, 2>& labels,
+                         std::vector<uint8_t>& locked) {
+  std::vector<uint8_t> touching(surface.vertices.size());
+  for (size_t v = 0; v < surface.vertices.size(); ++v) {
+    touching[v] = pointInForeignTetrahedron(domain, surface.vertices[v], labels);
+  }
+  for (const auto& triangle : surface.triangles) {
+    if (!(touching[triangle[0]] | touching[triangle[1]] | touching[triangle[2]])) continue;
+    for (int32_t v : triangle) locked[static_cast<size_t>(v)] = 1;
+  }
+}
+
 // The checks EditableMesh makes, in the caller's numbering, plus: every
 // vertex of a triangle lies in the domain the tests look at. Locked vertices
 // may lie outside it: they never move, and every test of a modification near
@@ -1205,8 +1221,9 @@ SimplifyResult simplifySurface(SurfaceMesh& surface, const DomainLabels& domain,
   // Validate against the caller's numbering, then work on a copy renumbered
   // in Morton order of position: neighbours in space are neighbours in
   // memory, which the tests' many small lookups need.
-  const std::vector<uint8_t> lockedInput = lockedInputVertices(surface, options);
+  std::vector<uint8_t> lockedInput = lockedInputVertices(surface, options);
   validateSurface(surface, domain, lockedInput);
+  if (options.confineToLabels) lockForeignContacts(surface, domain, *options.confineToLabels, lockedInput);
   const SpatialOrder order = spatialOrder(surface, domain);
   std::vector<uint64_t> inputIds = std::move(surface.vertexIds);
   EditableMesh mesh(permuted(surface, order));

@@ -81,6 +81,11 @@ TEST_F(RunCli, WholePipelineWritesVerifiedOutputsThatRoundTrip) {
 }
 
 TEST_F(RunCli, PerFacetAndInMemorySimplificationAgreeWithinFivePercent) {
+  // 40 grains rather than the fixture's 14: on 14 grains the two counts
+  // differ by up to 7.5% from seed to seed, on 40 by at most 2.3% (5 seeds).
+  const auto synth = runCli("-q synth voronoi --size 40x36x17 --grains 40 --keep-every 4 --seed 5 -o " +
+                            (scratch / "in.h5").string());
+  ASSERT_EQ(synth.exitCode, 0) << synth.output;
   ASSERT_EQ(runCli("-q run " + config("facets").string()).exitCode, 0);
   const auto whole = runCli("-q run " + config("whole", "per_facet = false\n").string());
   ASSERT_EQ(whole.exitCode, 0) << whole.output;

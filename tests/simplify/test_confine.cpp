@@ -120,5 +120,57 @@ TEST(Confine, AgreesWithBruteForceOnRandomTriangles) {
   EXPECT_GT(apart, 100);
 }
 
+// Reference for a point: located in some closed tetrahedron with a foreign corner label.
+bool bruteForcePointInForeign(const DomainLabels& domain, const Vec3& p, const std::array<int32_t, 2>& allowed) {
+  const Dims& d = domain.dims();
+  for (int64_t z = -1; z < d.nz; ++z)
+    for (int64_t y = -1; y < d.ny; ++y)
+      for (int64_t x = -1; x < d.nx; ++x)
+        for (const auto& tet : cubeTetrahedra(cubeParity(x, y, z))) {
+          Vec3 t[4];
+          bool foreign = false;
+          for (int i = 0; i < 4; ++i) {
+            const auto o = cubeCornerOffset(tet[i]);
+            const int32_t label = domain.label(x + o[0], y + o[1], z + o[2]);
+            foreign |= label != allowed[0] && label != allowed[1];
+            t[i] = domain.vertexPosition(x + o[0], y + o[1], z + o[2]);
+          }
+          if (foreign && locatePointInTetrahedron(p, t[0], t[1], t[2], t[3]) != TetrahedronLocation::kOutside) {
+            return true;
+          }
+        }
+  return false;
+}
+
+TEST(Confine, PointInForeignTetrahedronAgreesWithBruteForce) {
+  VolumeHeader header;
+  header.dims = {5, 5, 5};
+  DomainLabels domain(header);
+  std::mt19937 random(777);
+  std::vector<int32_t> slice(25);
+  for (int64_t z = 0; z < 5; ++z) {
+    for (auto& label : slice) label = std::uniform_int_distribution<int32_t>(1, 30)(random) == 30 ? 3 : 1 + (z > 2);
+    domain.setSlice(z, slice);
+  }
+  // Quarter-voxel lattice points: on tetrahedron faces, edges and corners as
+  // often as inside.
+  std::uniform_int_distribution<int> coordinate(0, 16);
+  int inside = 0, outside = 0;
+  for (int trial = 0; trial < 3000; ++trial) {
+    const Vec3 p{coordinate(random) / 4.0, coordinate(random) / 4.0, coordinate(random) / 4.0};
+    const bool fast = pointInForeignTetrahedron(domain, p, {1, 2});
+    ASSERT_EQ(fast, bruteForcePointInForeign(domain, p, {1, 2})) << "point " << p[0] << " " << p[1] << " " << p[2];
+    // Any triangle with this corner meets a foreign tetrahedron when the point does.
+    if (fast) {
+      EXPECT_TRUE(triangleMeetsForeignTetrahedron(domain, p, {p[0] + 0.1, p[1], p[2]}, {p[0], p[1] + 0.1, p[2]}, {1, 2}));
+    }
+    (fast ? inside : outside)++;
+  }
+  EXPECT_GT(inside, 100);
+  EXPECT_GT(outside, 100);
+  // Beyond the loaded domain: refused (true), as for triangles.
+  EXPECT_TRUE(pointInForeignTetrahedron(domain, {-3.0, 1.0, 1.0}, {1, 2}));
+}
+
 }  // namespace
 }  // namespace grainmesh

@@ -21,4 +21,11 @@ namespace grainmesh {
 bool triangleMeetsForeignTetrahedron(const DomainLabels& domain, const Vec3& a, const Vec3& b, const Vec3& c,
                                      const std::array<int32_t, 2>& allowed);
 
+// True when the point p lies in a closed domain tetrahedron with a label
+// other than allowed[0] and allowed[1], or beyond the loaded domain. Every
+// triangle with such a corner meets that tetrahedron wherever its other
+// corners go, so the confinement refuses any change to it: the simplifier
+// locks these triangles up front instead of trying (exact).
+bool pointInForeignTetrahedron(const DomainLabels& domain, const Vec3& p, const std::array<int32_t, 2>& allowed);
+
 }  // namespace grainmesh
