@@ -131,7 +131,10 @@ int64_t directoryBytes(const fs::path& folder) {
 // dynamic hand-out can even out units of unequal cost.
 constexpr int64_t kFacetUnitsPerProcess = 8;
 constexpr double kTrianglesPerPairCube = 4.8;
-constexpr int64_t kOpenTriangleBytes = 96;    // mesh arrays, id map, hook flag
+// Open facets: mesh arrays, per-facet id map, hook flags, the chunk being
+// routed. Measured: the 800x213x71 facet stage peaked at 983 MiB RSS against
+// 160 MiB base + 30 MiB window + 6.65 M planned open triangles (session 7).
+constexpr int64_t kOpenTriangleBytes = 128;
 constexpr int64_t kGluedTriangleBytes = 300;  // glued mesh plus the simplifier's working set
 constexpr double kGluedFraction = 0.6;        // per-facet output / midpoint triangles
 
@@ -192,7 +195,7 @@ BlockPathPlan planBlockPath(const VolumeHeader& header, const FacetIndex& index,
   const int64_t edge = 16 + 2 * (marginVoxels + 4 + 8);
   int64_t voxels = 1;
   for (int64_t n : {d.nx, d.ny, d.nz}) voxels *= std::min(n + 2, edge);
-  path.facetStageBytes = plan.windowBytes + plan.openFacetBytes;
+  path.facetStageBytes = kBaseBytes + plan.windowBytes + plan.openFacetBytes;
   path.smallestBlockBytes =
       kBaseBytes + blockMemoryBytes(static_cast<int64_t>(density * double(voxels)), voxels);
   path.outputBytes = kBaseBytes + static_cast<int64_t>(midpoint * kFinalFraction) * kOutputTriangleBytes;
