@@ -52,27 +52,29 @@ bool certainlyApart(const TriangleFilter& triangle, const Vec3 (&corners)[3], co
   return false;
 }
 
-}  // namespace
-
-bool triangleMeetsForeignTetrahedron(const DomainLabels& domain, const Vec3& a, const Vec3& b, const Vec3& c,
-                                     const std::array<int32_t, 2>& allowed) {
+// The cubes whose closed boxes may meet the box [lo, hi]: cube k spans
+// [k, k + 1] in index units, widened by a margin so rounding can only add
+// cubes. False when they reach beyond the loaded domain (or a coordinate is
+// not finite).
+bool cubeRangeOfBox(const DomainLabels& domain, const Vec3& lo, const Vec3& hi, std::array<int64_t, 3>& first,
+                    std::array<int64_t, 3>& last) {
   const VolumeHeader& header = domain.header();
-  std::array<int64_t, 3> first{}, last{};
-  Vec3 lo{}, hi{};
   for (int axis = 0; axis < 3; ++axis) {
-    lo[axis] = std::min({a[axis], b[axis], c[axis]});
-    hi[axis] = std::max({a[axis], b[axis], c[axis]});
-    // Cube k spans [k, k + 1] in index units; widen by a margin so rounding
-    // can only add cubes (conservative).
     const double low = (lo[axis] - header.origin[axis]) / header.spacing[axis];
     const double high = (hi[axis] - header.origin[axis]) / header.spacing[axis];
+    if (!std::isfinite(low) || !std::isfinite(high)) return false;
     first[axis] = static_cast<int64_t>(std::floor(low - 1e-6));
     last[axis] = static_cast<int64_t>(std::floor(high + 1e-6));
-    const int64_t begin = domain.cubeBegin()[axis], end = domain.cubeEnd()[axis];
-    if (first[axis] < begin || last[axis] > end - 1) return true;
+    if (first[axis] < domain.cubeBegin()[axis] || last[axis] > domain.cubeEnd()[axis] - 1) return false;
   }
-  const Vec3 corners[3] = {a, b, c};
-  std::optional<TriangleFilter> filter;  // built at the first tetrahedron that needs it
+  return true;
+}
+
+// True at the first tetrahedron of the cubes [first, last] with a corner
+// label outside `allowed` for which meets(corners) is true.
+template <class Meets>
+bool anyForeignTetrahedron(const DomainLabels& domain, const std::array<int64_t, 3>& first,
+                           const std::array<int64_t, 3>& last, const std::array<int32_t, 2>& allowed, Meets&& meets) {
   for (int64_t z = first[2]; z <= last[2]; ++z) {
     for (int64_t y = first[1]; y <= last[1]; ++y) {
       for (int64_t x = first[0]; x <= last[0]; ++x) {
@@ -89,25 +91,11 @@ bool triangleMeetsForeignTetrahedron(const DomainLabels& domain, const Vec3& a, 
           for (int corner : tet) tetForeign |= labels[corner] != allowed[0] && labels[corner] != allowed[1];
           if (!tetForeign) continue;
           Vec3 points[4];
-          bool separated = false;
           for (int i = 0; i < 4; ++i) {
             const auto o = cubeCornerOffset(tet[i]);
             points[i] = domain.vertexPosition(x + o[0], y + o[1], z + o[2]);
           }
-          // Bounding boxes apart on an axis: certainly disjoint (the corner
-          // coordinates are exact grid values, the comparison exact).
-          for (int axis = 0; axis < 3 && !separated; ++axis) {
-            double tlo = points[0][axis], thi = points[0][axis];
-            for (int i = 1; i < 4; ++i) {
-              tlo = std::min(tlo, points[i][axis]);
-              thi = std::max(thi, points[i][axis]);
-            }
-            separated = thi < lo[axis] || tlo > hi[axis];
-          }
-          if (separated) continue;
-          if (!filter) filter.emplace(a, b, c);
-          if (certainlyApart(*filter, corners, points)) continue;
-          if (meetsTetrahedron(a, b, c, points)) return true;
+          if (meets(points)) return true;
         }
       }
     }
@@ -115,45 +103,42 @@ bool triangleMeetsForeignTetrahedron(const DomainLabels& domain, const Vec3& a, 
   return false;
 }
 
-bool pointInForeignTetrahedron(const DomainLabels& domain, const Vec3& p, const std::array<int32_t, 2>& allowed) {
-  const VolumeHeader& header = domain.header();
-  std::array<int64_t, 3> first{}, last{};
+}  // namespace
+
+bool triangleMeetsForeignTetrahedron(const DomainLabels& domain, const Vec3& a, const Vec3& b, const Vec3& c,
+                                     const std::array<int32_t, 2>& allowed) {
+  Vec3 lo{}, hi{};
   for (int axis = 0; axis < 3; ++axis) {
-    // The cubes whose closed box may hold p, widened so rounding only adds.
-    const double index = (p[axis] - header.origin[axis]) / header.spacing[axis];
-    if (!std::isfinite(index)) return true;
-    first[axis] = static_cast<int64_t>(std::floor(index - 1e-6));
-    last[axis] = static_cast<int64_t>(std::floor(index + 1e-6));
-    if (first[axis] < domain.cubeBegin()[axis] || last[axis] > domain.cubeEnd()[axis] - 1) return true;
+    lo[axis] = std::min({a[axis], b[axis], c[axis]});
+    hi[axis] = std::max({a[axis], b[axis], c[axis]});
   }
-  for (int64_t z = first[2]; z <= last[2]; ++z) {
-    for (int64_t y = first[1]; y <= last[1]; ++y) {
-      for (int64_t x = first[0]; x <= last[0]; ++x) {
-        int32_t labels[8];
-        bool foreign = false;
-        for (int k = 0; k < 8; ++k) {
-          const auto o = cubeCornerOffset(k);
-          labels[k] = domain.label(x + o[0], y + o[1], z + o[2]);
-          foreign |= labels[k] != allowed[0] && labels[k] != allowed[1];
-        }
-        if (!foreign) continue;
-        for (const auto& tet : cubeTetrahedra(domain.cubeParity(x, y, z))) {
-          bool tetForeign = false;
-          for (int corner : tet) tetForeign |= labels[corner] != allowed[0] && labels[corner] != allowed[1];
-          if (!tetForeign) continue;
-          Vec3 points[4];
-          for (int i = 0; i < 4; ++i) {
-            const auto o = cubeCornerOffset(tet[i]);
-            points[i] = domain.vertexPosition(x + o[0], y + o[1], z + o[2]);
-          }
-          if (locatePointInTetrahedron(p, points[0], points[1], points[2], points[3]) != TetrahedronLocation::kOutside) {
-            return true;
-          }
-        }
+  std::array<int64_t, 3> first{}, last{};
+  if (!cubeRangeOfBox(domain, lo, hi, first, last)) return true;
+  const Vec3 corners[3] = {a, b, c};
+  std::optional<TriangleFilter> filter;  // built at the first tetrahedron that needs it
+  return anyForeignTetrahedron(domain, first, last, allowed, [&](const Vec3 (&points)[4]) {
+    // Bounding boxes apart on an axis: certainly disjoint (the corner
+    // coordinates are exact grid values, the comparison exact).
+    for (int axis = 0; axis < 3; ++axis) {
+      double tlo = points[0][axis], thi = points[0][axis];
+      for (int i = 1; i < 4; ++i) {
+        tlo = std::min(tlo, points[i][axis]);
+        thi = std::max(thi, points[i][axis]);
       }
+      if (thi < lo[axis] || tlo > hi[axis]) return false;
     }
-  }
-  return false;
+    if (!filter) filter.emplace(a, b, c);
+    if (certainlyApart(*filter, corners, points)) return false;
+    return meetsTetrahedron(a, b, c, points);
+  });
+}
+
+bool pointInForeignTetrahedron(const DomainLabels& domain, const Vec3& p, const std::array<int32_t, 2>& allowed) {
+  std::array<int64_t, 3> first{}, last{};
+  if (!cubeRangeOfBox(domain, p, p, first, last)) return true;
+  return anyForeignTetrahedron(domain, first, last, allowed, [&](const Vec3 (&points)[4]) {
+    return locatePointInTetrahedron(p, points[0], points[1], points[2], points[3]) != TetrahedronLocation::kOutside;
+  });
 }
 
 }  // namespace grainmesh

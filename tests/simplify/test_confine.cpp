@@ -57,10 +57,10 @@ TEST(Confine, LeavingTheLoadedDomainIsRefused) {
   EXPECT_TRUE(triangleMeetsForeignTetrahedron(window, {1.5, 1.2, 0.5}, {1.5, 1.8, 3.2}, {1.5, 1.2, 3.8}, {5, 6}));
 }
 
-// Reference: every tetrahedron of every cube with a foreign corner label,
-// exact predicates only, no culling.
-bool bruteForceMeetsForeign(const DomainLabels& domain, const Vec3& a, const Vec3& b, const Vec3& c,
-                            const std::array<int32_t, 2>& allowed) {
+// Calls meets(corners) for every tetrahedron of every cube with a foreign
+// corner label, no culling; true at the first that meets.
+template <class Meets>
+bool bruteForceAnyForeign(const DomainLabels& domain, const std::array<int32_t, 2>& allowed, Meets&& meets) {
   const Dims& d = domain.dims();
   for (int64_t z = -1; z < d.nz; ++z)
     for (int64_t y = -1; y < d.ny; ++y)
@@ -74,28 +74,50 @@ bool bruteForceMeetsForeign(const DomainLabels& domain, const Vec3& a, const Vec
             foreign |= label != allowed[0] && label != allowed[1];
             t[i] = domain.vertexPosition(x + o[0], y + o[1], z + o[2]);
           }
-          if (!foreign) continue;
-          for (const Vec3* p : {&a, &b, &c}) {
-            if (locatePointInTetrahedron(*p, t[0], t[1], t[2], t[3]) != TetrahedronLocation::kOutside) return true;
-          }
-          static constexpr int kFaces[4][3] = {{1, 2, 3}, {0, 2, 3}, {0, 1, 3}, {0, 1, 2}};
-          for (const auto& f : kFaces) {
-            if (trianglesIntersect(a, b, c, t[f[0]], t[f[1]], t[f[2]])) return true;
-          }
+          if (foreign && meets(t)) return true;
         }
   return false;
 }
 
-TEST(Confine, AgreesWithBruteForceOnRandomTriangles) {
+// Reference for a triangle: exact predicates only.
+bool bruteForceMeetsForeign(const DomainLabels& domain, const Vec3& a, const Vec3& b, const Vec3& c,
+                            const std::array<int32_t, 2>& allowed) {
+  return bruteForceAnyForeign(domain, allowed, [&](const Vec3 (&t)[4]) {
+    for (const Vec3* p : {&a, &b, &c}) {
+      if (locatePointInTetrahedron(*p, t[0], t[1], t[2], t[3]) != TetrahedronLocation::kOutside) return true;
+    }
+    static constexpr int kFaces[4][3] = {{1, 2, 3}, {0, 2, 3}, {0, 1, 3}, {0, 1, 2}};
+    for (const auto& f : kFaces) {
+      if (trianglesIntersect(a, b, c, t[f[0]], t[f[1]], t[f[2]])) return true;
+    }
+    return false;
+  });
+}
+
+// Reference for a point: located in some closed foreign tetrahedron.
+bool bruteForcePointInForeign(const DomainLabels& domain, const Vec3& p, const std::array<int32_t, 2>& allowed) {
+  return bruteForceAnyForeign(domain, allowed, [&](const Vec3 (&t)[4]) {
+    return locatePointInTetrahedron(p, t[0], t[1], t[2], t[3]) != TetrahedronLocation::kOutside;
+  });
+}
+
+// 5^3 voxels: label 1 below z = 3, 2 above, each voxel 3 with odds 1 in `oneIn`.
+DomainLabels randomTwoLayerDomain(uint32_t seed, int32_t oneIn, std::mt19937& random) {
   VolumeHeader header;
   header.dims = {5, 5, 5};
   DomainLabels domain(header);
-  std::mt19937 random(12345);
+  random.seed(seed);
   std::vector<int32_t> slice(25);
   for (int64_t z = 0; z < 5; ++z) {
-    for (auto& label : slice) label = std::uniform_int_distribution<int32_t>(1, 40)(random) == 40 ? 3 : 1 + (z > 2);
+    for (auto& label : slice) label = std::uniform_int_distribution<int32_t>(1, oneIn)(random) == oneIn ? 3 : 1 + (z > 2);
     domain.setSlice(z, slice);
   }
+  return domain;
+}
+
+TEST(Confine, AgreesWithBruteForceOnRandomTriangles) {
+  std::mt19937 random;
+  const DomainLabels domain = randomTwoLayerDomain(12345, 40, random);
   // Corners on the half- and quarter-voxel lattice give the touching and
   // coplanar cases the filters must leave to the exact test. All within the
   // padded domain (leaving it is refused by design, which the reference
@@ -120,38 +142,9 @@ TEST(Confine, AgreesWithBruteForceOnRandomTriangles) {
   EXPECT_GT(apart, 100);
 }
 
-// Reference for a point: located in some closed tetrahedron with a foreign corner label.
-bool bruteForcePointInForeign(const DomainLabels& domain, const Vec3& p, const std::array<int32_t, 2>& allowed) {
-  const Dims& d = domain.dims();
-  for (int64_t z = -1; z < d.nz; ++z)
-    for (int64_t y = -1; y < d.ny; ++y)
-      for (int64_t x = -1; x < d.nx; ++x)
-        for (const auto& tet : cubeTetrahedra(cubeParity(x, y, z))) {
-          Vec3 t[4];
-          bool foreign = false;
-          for (int i = 0; i < 4; ++i) {
-            const auto o = cubeCornerOffset(tet[i]);
-            const int32_t label = domain.label(x + o[0], y + o[1], z + o[2]);
-            foreign |= label != allowed[0] && label != allowed[1];
-            t[i] = domain.vertexPosition(x + o[0], y + o[1], z + o[2]);
-          }
-          if (foreign && locatePointInTetrahedron(p, t[0], t[1], t[2], t[3]) != TetrahedronLocation::kOutside) {
-            return true;
-          }
-        }
-  return false;
-}
-
 TEST(Confine, PointInForeignTetrahedronAgreesWithBruteForce) {
-  VolumeHeader header;
-  header.dims = {5, 5, 5};
-  DomainLabels domain(header);
-  std::mt19937 random(777);
-  std::vector<int32_t> slice(25);
-  for (int64_t z = 0; z < 5; ++z) {
-    for (auto& label : slice) label = std::uniform_int_distribution<int32_t>(1, 30)(random) == 30 ? 3 : 1 + (z > 2);
-    domain.setSlice(z, slice);
-  }
+  std::mt19937 random;
+  const DomainLabels domain = randomTwoLayerDomain(777, 30, random);
   // Quarter-voxel lattice points: on tetrahedron faces, edges and corners as
   // often as inside.
   std::uniform_int_distribution<int> coordinate(0, 16);
