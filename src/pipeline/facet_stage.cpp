@@ -229,7 +229,9 @@ FacetStageStats runFacetStage(VolumeReader& volume, const FacetIndex& index, Fac
   stats.facets = facetCount;
 
   std::vector<uint8_t> stored(static_cast<size_t>(facetCount), 0);
-  for (int64_t id : store.ids()) {
+  // What earlier runs stored counts as if this run had made it, so a resumed
+  // run reports the same triangle totals as one that was never stopped.
+  store.forEachSummary([&](int64_t id, const FacetRecordSummary& summary) {
     if (id < 0 || id >= facetCount) {
       throw InputError(fmt::format("facet store holds facet {}, but the index has {} facets: the work folder "
                                    "belongs to another volume",
@@ -237,7 +239,10 @@ FacetStageStats runFacetStage(VolumeReader& volume, const FacetIndex& index, Fac
     }
     stored[static_cast<size_t>(id)] = 1;
     ++stats.facetsFromStore;
-  }
+    stats.midpointTriangles += summary.inputTriangles;
+    stats.outputTriangles += summary.triangles;
+    stats.hookTriangles += summary.hookTriangles;
+  });
   const std::unordered_map<uint64_t, int64_t> facetOfPair = facetsByPair(index);
 
   // Facets in the order they complete (last layer), ties by id.

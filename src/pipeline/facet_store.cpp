@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 #include <lmdb.h>
 
+#include <algorithm>
 #include <array>
 #include <cstring>
 #include <optional>
@@ -16,6 +17,7 @@ namespace grainmesh {
 namespace {
 
 constexpr uint32_t kRecordMagic = 0x46474d31;  // "GMF1"
+constexpr size_t kHeaderBytes = 28;  // magic, vertex and triangle counts, midpoint triangles
 
 constexpr const char* kStoreName = "facet store";
 void check(int rc, const std::string& what) { lmdb_records::check(rc, kStoreName, what); }
@@ -161,6 +163,40 @@ int64_t FacetStore::size() const {
   MDB_stat stat{};
   check(mdb_stat(txn.txn, impl_->facets, &stat), "stat");
   return static_cast<int64_t>(stat.ms_entries);
+}
+
+void FacetStore::forEachSummary(const std::function<void(int64_t, const FacetRecordSummary&)>& visit) const {
+  {
+    Txn txn(kStoreName, impl_->env, MDB_RDONLY);
+    MDB_cursor* cursor = nullptr;
+    check(mdb_cursor_open(txn.txn, impl_->facets, &cursor), "open cursor");
+    MDB_val k{}, v{};
+    try {
+      for (int rc = mdb_cursor_get(cursor, &k, &v, MDB_FIRST); rc == MDB_SUCCESS;
+           rc = mdb_cursor_get(cursor, &k, &v, MDB_NEXT)) {
+        const std::span<const uint8_t> bytes(static_cast<const uint8_t*>(v.mv_data), v.mv_size);
+        Reader reader(bytes.first(std::min<size_t>(bytes.size(), kHeaderBytes)), kStoreName);
+        if (reader.value<uint32_t>() != kRecordMagic) throw InputError("facet store: not a facet record (bad magic)");
+        const auto vertices = reader.value<uint64_t>();
+        const auto triangles = reader.value<uint64_t>();
+        FacetRecordSummary summary;
+        summary.inputTriangles = reader.value<int64_t>();
+        // Layout (encodeFacetRecord): header, ids, positions, corners, labels, hook flags.
+        if (vertices > bytes.size() || triangles > bytes.size() ||
+            bytes.size() != kHeaderBytes + vertices * 32 + triangles * 21) {
+          throw InputError(fmt::format("facet store: corrupt facet record {}", keyToId(k)));
+        }
+        summary.triangles = static_cast<int64_t>(triangles);
+        for (uint8_t flag : bytes.last(triangles)) summary.hookTriangles += flag != 0;
+        visit(keyToId(k), summary);
+      }
+    } catch (...) {
+      mdb_cursor_close(cursor);
+      throw;
+    }
+    mdb_cursor_close(cursor);
+  }
+  releaseMappedPages();
 }
 
 void FacetStore::forEach(const std::function<void(int64_t, const FacetRecord&)>& visit) const {

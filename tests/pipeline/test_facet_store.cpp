@@ -57,6 +57,13 @@ TEST(FacetStore, RecordsRoundTripAcrossReopening) {
     if (id == 1) expectSame(record, r1);
   });
   EXPECT_EQ(visited, (std::vector<int64_t>{1, 3, 300}));
+  // Summaries: counts without decoding (sampleRecord flags every odd triangle).
+  std::vector<std::pair<int64_t, std::array<int64_t, 3>>> summaries;
+  store.forEachSummary([&](int64_t id, const FacetRecordSummary& s) {
+    summaries.push_back({id, {s.inputTriangles, s.triangles, s.hookTriangles}});
+  });
+  EXPECT_EQ(summaries, (std::vector<std::pair<int64_t, std::array<int64_t, 3>>>{
+                           {1, {20, 2, 1}}, {3, {40, 4, 2}}, {300, {0, 0, 0}}}));
   EXPECT_EQ(store.getMeta("fingerprint"), "abc");
   EXPECT_FALSE(store.getMeta("other").has_value());
 }

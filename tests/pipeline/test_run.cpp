@@ -106,6 +106,12 @@ TEST_F(RunCli, KillNineInTheFacetStageThenResumeGivesIdenticalOutputs) {
   ASSERT_EQ(resumed.exitCode, 0) << resumed.output;
   const nlohmann::json report = readJson(scratch / "crashed" / "report.json");
   EXPECT_GT(report["stages"]["facets"]["facets_from_store"].get<int64_t>(), 0);
+  // The triangle totals count the facets stored before the crash too.
+  const nlohmann::json reference = readJson(scratch / "reference" / "report.json");
+  EXPECT_EQ(report["midpoint_triangles"], reference["midpoint_triangles"]);
+  for (const char* key : {"midpoint_triangles", "hook_triangles", "output_triangles"}) {
+    EXPECT_EQ(report["stages"]["facets"][key], reference["stages"]["facets"][key]) << key;
+  }
   for (const char* file : {"surface.ply", "surface.drc"}) {
     EXPECT_EQ(readBytes(scratch / "crashed" / file), readBytes(scratch / "reference" / file)) << file;
   }

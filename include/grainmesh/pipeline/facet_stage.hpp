@@ -36,10 +36,11 @@ struct FacetStageStats {
   int64_t facets = 0;           // facets in the index
   int64_t facetsFromStore = 0;  // already stored (resumed run): skipped
   int64_t batches = 0;
-  int64_t midpointTriangles = 0;  // of the facets processed in this run
+  // Triangle totals over every facet, those from the store included.
+  int64_t midpointTriangles = 0;
   int64_t hookTriangles = 0;
   int64_t outputTriangles = 0;
-  int64_t collapses = 0;
+  int64_t collapses = 0;  // in this run only
   int64_t maxOpenTriangles = 0;   // largest number of buffered triangles
   int64_t maxWindowSlices = 0;    // tallest window of label slices
   double extractSeconds = 0, simplifySeconds = 0, storeSeconds = 0, seconds = 0;

@@ -25,6 +25,13 @@ struct FacetRecord {
   int64_t inputTriangles = 0;       // midpoint triangles of the facet
 };
 
+// A stored record's counts, read without decoding its mesh.
+struct FacetRecordSummary {
+  int64_t inputTriangles = 0;  // midpoint triangles of the facet
+  int64_t triangles = 0;
+  int64_t hookTriangles = 0;
+};
+
 struct FacetStoreOptions {
   // Address space reserved for the store (a sparse file grows as needed).
   uint64_t mapSizeBytes = uint64_t{1} << 40;
@@ -55,6 +62,10 @@ class FacetStore {
   // Ids of every stored facet, ascending.
   std::vector<int64_t> ids() const;
   int64_t size() const;
+  // Visits every record's counts in ascending id order (a resumed facet
+  // stage counts what earlier runs stored); drops the pages it read.
+  // Throws InputError for a corrupt record.
+  void forEachSummary(const std::function<void(int64_t facetId, const FacetRecordSummary& summary)>& visit) const;
   // Visits every record in ascending id order.
   void forEach(const std::function<void(int64_t facetId, const FacetRecord& record)>& visit) const;
 
