@@ -483,7 +483,7 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
         }
         missing = cluster.broadcast(missing);
         std::vector<int64_t> left(missing.size() / sizeof(int64_t));
-        std::memcpy(left.data(), missing.data(), left.size() * sizeof(int64_t));
+        if (!left.empty()) std::memcpy(left.data(), missing.data(), left.size() * sizeof(int64_t));  // none: data() may be null
         units = facetUnits(index, header, left, unitOptions);
         pending.resize(units.size());
         std::iota(pending.begin(), pending.end(), int64_t{0});
