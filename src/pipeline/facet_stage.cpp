@@ -35,6 +35,8 @@ constexpr double kUnitCostPerLayerVoxel = 0.05;
 // A batch is stored in transactions of about this size: LMDB's written
 // pages stay resident until the store drops them after a commit.
 constexpr int64_t kStoreTransactionBytes = int64_t{32} << 20;
+// Cube layers extracted at a time within a chunk.
+constexpr int64_t kPieceLayers = 2;
 
 // The triangles of one facet seen so far, with its own vertex numbering.
 struct OpenFacet {
@@ -298,11 +300,16 @@ FacetStageStats runFacetStage(VolumeReader& volume, const FacetIndex& index, Fac
     }
     if (needed) {
       auto extractStart = Clock::now();
-      ExtractOptions extractOptions;
-      extractOptions.layerBegin = layer;
-      extractOptions.layerEnd = layerEnd;
-      const ExtractResult piece = extractMidpointSurface(volume, extractOptions);
-      openTriangles += routeTriangles(piece, lattice, facetOfPair, [&](int64_t f) { return !stored[f]; }, open);
+      // A few layers per piece: the piece's own mesh is transient, routed
+      // into the open facets and dropped (pieces of consecutive layers merge
+      // into exactly the chunk's mesh, in the same triangle order).
+      for (int64_t pieceBegin = layer; pieceBegin < layerEnd; pieceBegin += kPieceLayers) {
+        ExtractOptions extractOptions;
+        extractOptions.layerBegin = pieceBegin;
+        extractOptions.layerEnd = std::min(pieceBegin + kPieceLayers, layerEnd);
+        const ExtractResult piece = extractMidpointSurface(volume, extractOptions);
+        openTriangles += routeTriangles(piece, lattice, facetOfPair, [&](int64_t f) { return !stored[f]; }, open);
+      }
       stats.extractSeconds += since(extractStart);
       stats.maxOpenTriangles = std::max(stats.maxOpenTriangles, openTriangles);
     }
