@@ -165,55 +165,52 @@ int64_t FacetStore::size() const {
   return static_cast<int64_t>(stat.ms_entries);
 }
 
-void FacetStore::forEachSummary(const std::function<void(int64_t, const FacetRecordSummary&)>& visit) const {
-  {
-    Txn txn(kStoreName, impl_->env, MDB_RDONLY);
-    MDB_cursor* cursor = nullptr;
-    check(mdb_cursor_open(txn.txn, impl_->facets, &cursor), "open cursor");
-    MDB_val k{}, v{};
-    try {
-      for (int rc = mdb_cursor_get(cursor, &k, &v, MDB_FIRST); rc == MDB_SUCCESS;
-           rc = mdb_cursor_get(cursor, &k, &v, MDB_NEXT)) {
-        const std::span<const uint8_t> bytes(static_cast<const uint8_t*>(v.mv_data), v.mv_size);
-        Reader reader(bytes.first(std::min<size_t>(bytes.size(), kHeaderBytes)), kStoreName);
-        if (reader.value<uint32_t>() != kRecordMagic) throw InputError("facet store: not a facet record (bad magic)");
-        const auto vertices = reader.value<uint64_t>();
-        const auto triangles = reader.value<uint64_t>();
-        FacetRecordSummary summary;
-        summary.inputTriangles = reader.value<int64_t>();
-        // Layout (encodeFacetRecord): header, ids, positions, corners, labels, hook flags.
-        if (vertices > bytes.size() || triangles > bytes.size() ||
-            bytes.size() != kHeaderBytes + vertices * 32 + triangles * 21) {
-          throw InputError(fmt::format("facet store: corrupt facet record {}", keyToId(k)));
-        }
-        summary.triangles = static_cast<int64_t>(triangles);
-        for (uint8_t flag : bytes.last(triangles)) summary.hookTriangles += flag != 0;
-        visit(keyToId(k), summary);
-      }
-    } catch (...) {
-      mdb_cursor_close(cursor);
-      throw;
-    }
-    mdb_cursor_close(cursor);
-  }
-  releaseMappedPages();
-}
+namespace {
 
-void FacetStore::forEach(const std::function<void(int64_t, const FacetRecord&)>& visit) const {
-  Txn txn(kStoreName, impl_->env, MDB_RDONLY);
+// Calls visit(id, value bytes) for every record, ascending id, in one read
+// transaction.
+void forEachValue(MDB_env* env, MDB_dbi table, const std::function<void(int64_t, std::span<const uint8_t>)>& visit) {
+  Txn txn(kStoreName, env, MDB_RDONLY);
   MDB_cursor* cursor = nullptr;
-  check(mdb_cursor_open(txn.txn, impl_->facets, &cursor), "open cursor");
+  check(mdb_cursor_open(txn.txn, table, &cursor), "open cursor");
   MDB_val k{}, v{};
   try {
     for (int rc = mdb_cursor_get(cursor, &k, &v, MDB_FIRST); rc == MDB_SUCCESS;
          rc = mdb_cursor_get(cursor, &k, &v, MDB_NEXT)) {
-      visit(keyToId(k), decodeFacetRecord({static_cast<const uint8_t*>(v.mv_data), v.mv_size}));
+      visit(keyToId(k), {static_cast<const uint8_t*>(v.mv_data), v.mv_size});
     }
   } catch (...) {
     mdb_cursor_close(cursor);
     throw;
   }
   mdb_cursor_close(cursor);
+}
+
+}  // namespace
+
+void FacetStore::forEachSummary(const std::function<void(int64_t, const FacetRecordSummary&)>& visit) const {
+  forEachValue(impl_->env, impl_->facets, [&](int64_t id, std::span<const uint8_t> bytes) {
+    Reader reader(bytes.first(std::min<size_t>(bytes.size(), kHeaderBytes)), kStoreName);
+    if (reader.value<uint32_t>() != kRecordMagic) throw InputError("facet store: not a facet record (bad magic)");
+    const auto vertices = reader.value<uint64_t>();
+    const auto triangles = reader.value<uint64_t>();
+    FacetRecordSummary summary;
+    summary.inputTriangles = reader.value<int64_t>();
+    // Layout (encodeFacetRecord): header, ids, positions, corners, labels, hook flags.
+    if (vertices > bytes.size() || triangles > bytes.size() ||
+        bytes.size() != kHeaderBytes + vertices * 32 + triangles * 21) {
+      throw InputError(fmt::format("facet store: corrupt facet record {}", id));
+    }
+    summary.triangles = static_cast<int64_t>(triangles);
+    for (uint8_t flag : bytes.last(triangles)) summary.hookTriangles += flag != 0;
+    visit(id, summary);
+  });
+  releaseMappedPages();
+}
+
+void FacetStore::forEach(const std::function<void(int64_t, const FacetRecord&)>& visit) const {
+  forEachValue(impl_->env, impl_->facets,
+               [&](int64_t id, std::span<const uint8_t> bytes) { visit(id, decodeFacetRecord(bytes)); });
 }
 
 void FacetStore::putMeta(const std::string& key, const std::string& value) {
