@@ -31,23 +31,8 @@ constexpr double kInfinity = std::numeric_limits<double>::infinity();
 constexpr const char* kStoreName = "block store";
 void check(int rc, const std::string& what) { lmdb_records::check(rc, kStoreName, what); }
 
-// Reads and writes through LMDB's map fault its pages in, with their
-// neighbours, far faster than a unit of work ends: loops over records drop
-// them every `every` records (tick() says when).
-class PageReleaseCadence {
- public:
-  explicit PageReleaseCadence(int64_t every) : every_(every) {}
-  bool tick() {
-    if (++count_ < every_) return false;
-    count_ = 0;
-    return true;
-  }
-
- private:
-  int64_t every_, count_ = 0;
-};
-
 using lmdb_records::getBigEndian;
+using lmdb_records::PageReleaseCadence;
 using lmdb_records::putBigEndian;
 std::array<uint8_t, 8> cellKey(int64_t cell) {
   std::array<uint8_t, 8> key{};
@@ -426,7 +411,6 @@ BlockBuildStats buildBlockStore(const FacetStore& facets, const VolumeHeader& he
     ++stats.flushes;
     buffered = 0;
     store.releaseMappedPages();
-    if (options.releaseFacetPages) options.releaseFacetPages();
   };
   facets.forEach([&](int64_t, const FacetRecord& record) {
     const SurfaceMesh& mesh = record.mesh;
@@ -446,11 +430,7 @@ BlockBuildStats buildBlockStore(const FacetStore& facets, const VolumeHeader& he
     stats.triangles += static_cast<int64_t>(mesh.triangles.size());
     buffered += static_cast<int64_t>(mesh.triangles.size());
     ++stats.facets;
-    if (buffered >= options.bufferTriangles) {
-      flush();
-    } else if (stats.facets % BlockBuildOptions::kReleaseFacets == 0 && options.releaseFacetPages) {
-      options.releaseFacetPages();
-    }
+    if (buffered >= options.bufferTriangles) flush();
   });
   flush();
   stats.seconds = since(start);

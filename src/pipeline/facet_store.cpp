@@ -38,6 +38,7 @@ int64_t keyToId(const MDB_val& key) {
 }
 
 using lmdb_records::append;
+using lmdb_records::PageReleaseCadence;
 using lmdb_records::Reader;
 using lmdb_records::Txn;
 
@@ -118,7 +119,8 @@ void FacetStore::putBatch(std::span<const std::pair<int64_t, const FacetRecord*>
       pending = 0;
     }
   }
-  if (txn) txn->commit();
+  if (!txn) return;  // the last record's commit released the pages already
+  txn->commit();
   if (options.transactionBytes > 0) releaseMappedPages();
 }
 
@@ -209,8 +211,14 @@ void FacetStore::forEachSummary(const std::function<void(int64_t, const FacetRec
 }
 
 void FacetStore::forEach(const std::function<void(int64_t, const FacetRecord&)>& visit) const {
-  forEachValue(impl_->env, impl_->facets,
-               [&](int64_t id, std::span<const uint8_t> bytes) { visit(id, decodeFacetRecord(bytes)); });
+  // A whole read (the glue) faults the map's pages in, with their
+  // neighbours: drop them every 2048 records and at the end.
+  PageReleaseCadence release(2048);
+  forEachValue(impl_->env, impl_->facets, [&](int64_t id, std::span<const uint8_t> bytes) {
+    visit(id, decodeFacetRecord(bytes));
+    if (release.tick()) releaseMappedPages();
+  });
+  releaseMappedPages();
 }
 
 void FacetStore::putMeta(const std::string& key, const std::string& value) {

@@ -115,6 +115,22 @@ inline MDB_env* openEnvironment(const char* store, const std::filesystem::path& 
   return env;
 }
 
+// Reads and writes through LMDB's map fault its pages in, with their
+// neighbours, far faster than a unit of work ends: loops over records drop
+// them every `every` records (tick() says when).
+class PageReleaseCadence {
+ public:
+  explicit PageReleaseCadence(int64_t every) : every_(every) {}
+  bool tick() {
+    if (++count_ < every_) return false;
+    count_ = 0;
+    return true;
+  }
+
+ private:
+  int64_t every_, count_ = 0;
+};
+
 // A transaction aborted unless committed.
 struct Txn {
   MDB_txn* txn = nullptr;

@@ -414,17 +414,12 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
 
   // 3. Per-facet extraction and simplification into the store.
   SimplifyOptions simplifyOptions = simplifyOptionsFromConfig(config);
-  const fs::path facetData = work / "facets.lmdb" / "data.mdb";
   FacetStageOptions facetOptions;
   facetOptions.chunkLayers = chunkLayers;
   facetOptions.simplify = simplify && config.getBool("simplify.per_facet");
   facetOptions.simplifyOptions = simplifyOptions;
-  // One count of unit boundaries; LMDB leaves the store's pages mapped
-  // (resident) as it writes: drop them after every batch.
-  facetOptions.checkpoint = [&] {
-    releaseFileMappings(facetData);
-    checkpoint();
-  };
+  // One count of unit boundaries (the store drops the pages it wrote itself).
+  facetOptions.checkpoint = [&] { checkpoint(); };
   auto facetDetails = [&](const FacetStageStats& facetStats) {
     return json{{"facets", facetStats.facets},
                 {"facets_from_store", facetStats.facetsFromStore},
@@ -502,7 +497,7 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
       const double unitSeconds = since(unitsStart);
       const auto importStart = Clock::now();
       const FacetImportStats imported = importFacetUnits(work, facetCount, *openedStore);
-      releaseFileMappings(facetData);
+      openedStore->releaseMappedPages();
       FacetStageStats facetStats = imported.facets;
       addTriangleTotals(facetStats, earlier.facets);
       facetStats.facets = static_cast<int64_t>(index.entries.size());
@@ -573,7 +568,6 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
       // 4. Glue.
       GlueStats glueStats;
       surface = glueFacets(store, &glueStats);
-      releaseFileMappings(facetData);
       stageReport("glue", glueStats.seconds,
                   {{"facets", glueStats.facets},
                    {"triangles", glueStats.triangles},
@@ -599,9 +593,7 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
         buildOptions.layout = blockStoreLayout(header);
         buildOptions.bufferTriangles =
             std::clamp<int64_t>((memoryLimit - kBaseBytes) / 3 / kBufferedTriangleBytes, 1 << 14, 1 << 22);
-        buildOptions.releaseFacetPages = [&] { releaseFileMappings(facetData); };
         const BlockBuildStats built = buildBlockStore(store, header, blocks, buildOptions);
-        releaseFileMappings(facetData);
         json details = {{"facets", built.facets},
                         {"triangles", built.triangles},
                         {"cell_voxels", buildOptions.layout.cellVoxels},

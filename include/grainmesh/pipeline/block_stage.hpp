@@ -126,11 +126,6 @@ SurfaceMesh decodeBlockChunk(std::span<const uint8_t> bytes);
 struct BlockBuildOptions {
   BlockStoreLayout layout;
   int64_t bufferTriangles = int64_t{1} << 21;  // triangles buffered between store transactions
-  // Called after every flush and every kReleaseFacets facets read, to drop
-  // the FacetStore's mapped pages: reading faults them in (with their
-  // neighbours) far faster than the buffer fills.
-  std::function<void()> releaseFacetPages;
-  static constexpr int64_t kReleaseFacets = 2048;
 };
 
 struct BlockBuildStats {
