@@ -254,6 +254,17 @@ def case_run(b):
     return run
 
 
+def case_run_large(b):
+    """Issue 6: `grainmesh run` on a 1024x1024x256 Voronoi of 60,000 grains
+    (dense labels 1 GiB; every 5th slice, grey guide) with a 2 GiB limit."""
+    size, grains = "1024x1024x256", 60000
+    _, sparse = synth_voronoi(b, size, grains)
+    folder, run = run_config(b, "large", sparse, "2GiB")
+    run["size"] = size
+    run["grains"] = grains
+    return run
+
+
 def case_cluster(b):
     """Issue 8: MPI hand-out of gaps and facet units, 1 rank vs 2 ranks.
     The tantalum size (every 5th slice, as `run`), 1 rank x all threads vs
@@ -436,6 +447,7 @@ CASES = {
     "spiral": case_spiral,
     "voronoi": case_voronoi,
     "run": case_run,
+    "run_large": case_run_large,
     "cluster": case_cluster,
     "real": case_real,
     "peers": case_peers,
@@ -443,6 +455,10 @@ CASES = {
     "verifier": case_verifier,
     "interpolate_memory": case_interpolate_memory,
 }
+
+# Cases only run when named with --only: they take hours (the suite's budget
+# is an hour).
+OPT_IN = {"run_large"}
 
 
 def machine():
@@ -499,7 +515,8 @@ def main():
     args = parser.parse_args()
     if args.list:
         for name, function in CASES.items():
-            print(f"{name:14s} {function.__doc__.splitlines()[0]}")
+            note = " (only with --only)" if name in OPT_IN else ""
+            print(f"{name:18s} {function.__doc__.splitlines()[0]}{note}")
         return 0
     bench = Bench(args)
     if not bench.binary.exists():
@@ -507,7 +524,7 @@ def main():
         return 1
     # --quick: the figures' small cases, the interpolation and run cases at a
     # quarter of the tantalum size, two scaling steps.
-    names = args.only or list(CASES)
+    names = args.only or [name for name in CASES if name not in OPT_IN]
     failures = 0
     suite_started = time.monotonic()
     suite_record = {"case": "suite_quick" if args.quick else "suite", "quick": args.quick, "machine": machine(),

@@ -316,24 +316,8 @@ class Report:
                     fmt_s(t["wall_seconds"]) if full else f"{r['size']}: {fmt_s(t['wall_seconds'])}",
                     t["wall_seconds"] <= 45 if full else None)
 
-    def run(self):
-        record, r = self.case("run")
-        if not r:
-            for text, paper in (("800x213x71 `grainmesh run` in at most 3 minutes", "87 min"),
-                                ("800x213x71 run: peak memory at most 1 GiB", "2 GB machine"),
-                                ("800x213x71 run: verified, at least 10x fewer triangles", "10.3x")):
-                self.targets.append((6, text, paper, "", "not measured: the `run` case is not in these results"))
-            return
-        self.section_heading(f"`grainmesh run`: the whole pipeline, Voronoi {r['size']}, every 5th slice, grey "
-                             f"guide, memory_limit {r['memory_limit']}", record)
-        report = r.get("report")
-        timing = r["timing"]
-        if not report:
-            self.out(f"The run failed (exit {timing['exit_code']}); see its log (`{timing['command']}`).")
-            self.out()
-            self.target(6, f"{r['size']} `grainmesh run` within 3 min and 1 GiB, verified", "87 min",
-                        f"failed, exit {timing['exit_code']}", False)
-            return
+    def run_stages(self, report):
+        """The stage table of one run's report.json and its block rounds."""
         rows = []
         stages = report.get("stages", {})
         order = ["ingest", "interpolate", "facet_index", "facets", "glue", "blocks", "simplify", "outputs", "verify"]
@@ -353,6 +337,26 @@ class Report:
                          f"{fmt_int(x['input_triangles'])} -> {fmt_int(x['output_triangles'])} triangles in "
                          f"{fmt_s(x['seconds'])}" for x in rounds) + ".")
             self.out()
+
+    def run(self):
+        record, r = self.case("run")
+        if not r:
+            for text, paper in (("800x213x71 `grainmesh run` in at most 3 minutes", "87 min"),
+                                ("800x213x71 run: peak memory at most 1 GiB", "2 GB machine"),
+                                ("800x213x71 run: verified, at least 10x fewer triangles", "10.3x")):
+                self.targets.append((6, text, paper, "", "not measured: the `run` case is not in these results"))
+            return
+        self.section_heading(f"`grainmesh run`: the whole pipeline, Voronoi {r['size']}, every 5th slice, grey "
+                             f"guide, memory_limit {r['memory_limit']}", record)
+        report = r.get("report")
+        timing = r["timing"]
+        if not report:
+            self.out(f"The run failed (exit {timing['exit_code']}); see its log (`{timing['command']}`).")
+            self.out()
+            self.target(6, f"{r['size']} `grainmesh run` within 3 min and 1 GiB, verified", "87 min",
+                        f"failed, exit {timing['exit_code']}", False)
+            return
+        self.run_stages(report)
         verify = report.get("stages", {}).get("verify", {})
         mid, out = report.get("midpoint_triangles", 0), report.get("output_triangles", 0)
         reduction = mid / max(1, out)
@@ -385,8 +389,33 @@ class Report:
                         "within 5%", "", where + f"{fmt_int(out)} vs {fmt_int(in_memory)} ({100 * gap:.1f}%), "
                         f"{'both 0 violations' if ok and memory_ok else 'violations'}",
                         ok and memory_ok and gap <= 0.05 if full else None)
-        self.targets.append((6, "1024x1024x256, about 60,000 grains, `memory_limit = \"2GiB\"`: peak RSS at most "
-                             "2 GiB, verified", "", "", "not attempted (benchmark_log.md, session 7)"))
+
+    def run_large(self):
+        text = "1024x1024x256, about 60,000 grains, `memory_limit = \"2GiB\"`: peak RSS at most 2 GiB, verified"
+        record, r = self.case("run_large")
+        if not r:
+            self.targets.append((6, text, "", "", "not measured: the `run_large` case is not in these results"))
+            return
+        self.section_heading(f"`grainmesh run` at 1024x1024x256: Voronoi, {fmt_int(r['grains'])} grains, every 5th "
+                             f"slice, grey guide, memory_limit {r['memory_limit']}", record)
+        report = r.get("report")
+        timing = r["timing"]
+        if not report:
+            self.out(f"The run failed (exit {timing['exit_code']}); see its log (`{timing['command']}`).")
+            self.out()
+            self.target(6, text, "", f"failed, exit {timing['exit_code']}", False)
+            return
+        self.run_stages(report)
+        verify = report.get("stages", {}).get("verify", {})
+        mid, out = report.get("midpoint_triangles", 0), report.get("output_triangles", 0)
+        self.out(f"Whole run: {fmt_s(timing['wall_seconds'])} wall, {fmt_s(timing['cpu_seconds'])} CPU, peak RSS "
+                 f"{fmt_mib(timing['peak_rss_bytes'])}, {fmt_int(mid)} midpoint -> {fmt_int(out)} triangles "
+                 f"({mid / max(1, out):.1f}x).")
+        self.out()
+        ok = verify.get("passed") and verify.get("violations") == 0 and verify.get("intersecting_pairs") == 0
+        self.target(6, text, "", f"{fmt_mib(timing['peak_rss_bytes'])}, "
+                    f"{'PASS 0/0' if ok else 'verification failed or not run'}",
+                    bool(ok) and timing["peak_rss_bytes"] <= (2 << 30))
 
     def cluster(self):
         record, r = self.case("cluster")
@@ -793,6 +822,7 @@ class Report:
         self.surfaces()
         self.verifier()
         self.run()
+        self.run_large()
         self.cluster()
         self.real_pipeline()
         self.peers()
