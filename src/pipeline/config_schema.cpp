@@ -89,6 +89,9 @@ const std::vector<ConfigKey>& Config::schema() {
        "Simplify each facet alone first (hooks locked), then the glued whole surface."),
       key("simplify", "chunk_layers", T::kInt, "8", "Cube layers extracted at a time by the per-facet stage.", {}, 1,
        100000),
+      key("simplify", "facet_tile_voxels", T::kInt, "0",
+       "Per-facet stage: sweep xy tiles of this edge (voxels) one at a time; 0: whole slices when the open facets fit "
+       "resources.memory_limit, else tiles as large as it allows.", {}, 0, 1000000),
       key("simplify", "block_voxels", T::kInt, "0",
        "Glue and simplify by spatial blocks of this edge (voxels); 0: in memory when the budget allows, else blocks "
        "planned from resources.memory_limit.", {}, 0, 1000000),

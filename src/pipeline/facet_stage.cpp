@@ -14,6 +14,7 @@
 #include "grainmesh/errors.hpp"
 #include "grainmesh/extract/midpoint_surface.hpp"
 #include "grainmesh/extract/tet_domain.hpp"
+#include "grainmesh/io/slice_cache.hpp"
 #include "grainmesh/mesh/mesh_merge.hpp"
 #include "grainmesh/simplify/collision.hpp"
 
@@ -69,28 +70,6 @@ std::vector<uint8_t> hookFlagsOf(const SurfaceMesh& mesh, const SurfaceVertexLat
   return flags;
 }
 
-// Label slices [z0, z1) of the volume as a domain of their own: cubes that
-// touch the window's artificial padding (anything but the real void outside
-// the volume) are unknown, so every test reaching them refuses.
-DomainLabels loadWindow(VolumeReader& volume, int64_t z0, int64_t z1) {
-  const VolumeHeader& full = volume.header();
-  VolumeHeader header = full;
-  header.dims.nz = z1 - z0;
-  header.origin[2] = full.origin[2] + full.spacing[2] * static_cast<double>(z0);
-  header.knownSlices.clear();
-  const int64_t n = header.dims.nz;
-  const int64_t knownBegin = z0 == 0 ? 0 : 1;
-  const int64_t knownEnd = z1 == full.dims.nz ? n : n - 1;
-  DomainLabels domain(header, knownBegin, knownEnd);
-  domain.setVolumeOffset({0, 0, z0});
-  std::vector<int32_t> slice(static_cast<size_t>(full.dims.sliceVoxels()));
-  for (int64_t z = z0; z < z1; ++z) {
-    volume.readLabels(z, slice);
-    domain.setSlice(z - z0, slice);
-  }
-  return domain;
-}
-
 // The voxel box a facet is simplified in: its cubes' voxels and two more on
 // every side (clamped to the volume, whose faces then hold the real void).
 std::pair<std::array<int64_t, 3>, std::array<int64_t, 3>> facetDomainBox(const FacetIndexEntry& entry,
@@ -134,9 +113,22 @@ BatchOutput simplifyBatch(VolumeReader& volume, const FacetIndex& index, const S
   BatchOutput output;
   output.records.resize(batch.size());
   output.collapses.assign(batch.size(), 0);
+  // The window: slices [z0, z1) over the batch's facet boxes in x and y.
+  // Cubes reaching beyond it are unknown (refused) unless they reach the
+  // volume's faces; a facet's crop takes the same state at the same faces
+  // whatever the window, so the result does not depend on the batch.
+  std::array<int64_t, 3> windowBegin{volume.header().dims.nx, volume.header().dims.ny, z0};
+  std::array<int64_t, 3> windowEnd{0, 0, z1};
+  for (int64_t f : batch) {
+    const auto [begin, end] = facetDomainBox(index.entries[f], volume.header());
+    for (int a = 0; a < 2; ++a) {
+      windowBegin[a] = std::min(windowBegin[a], begin[a]);
+      windowEnd[a] = std::max(windowEnd[a], end[a]);
+    }
+  }
   std::optional<DomainLabels> domain;
   if (options.simplify) {
-    domain.emplace(loadWindow(volume, z0, z1));
+    domain.emplace(DomainLabels::fromVolumeBox(volume, windowBegin, windowEnd));
     output.windowSlices = z1 - z0;
   }
   tbb::parallel_for(size_t{0}, batch.size(), [&](size_t i) {
@@ -154,8 +146,10 @@ BatchOutput simplifyBatch(VolumeReader& volume, const FacetIndex& index, const S
       simplifyOptions.slabCells = 0;  // facets run in parallel; each one serially
       simplifyOptions.timeTests = false;
       auto [begin, end] = facetDomainBox(index.entries[batch[i]], volume.header());
-      begin[2] -= z0;
-      end[2] -= z0;
+      for (int a = 0; a < 3; ++a) {
+        begin[a] -= windowBegin[a];
+        end[a] -= windowBegin[a];
+      }
       const DomainLabels facetDomain = domain->crop(begin, end);
       const SimplifyResult result = simplifySurface(facet.mesh, facetDomain, simplifyOptions);
       output.collapses[i] = result.stats.collapsesAccepted;
@@ -206,6 +200,43 @@ int64_t routeTriangles(const ExtractResult& piece, const SurfaceVertexLattice& l
   return added;
 }
 
+// The sweep's tiles: every facet in the xy tile of its lowest cube corner,
+// tiles in row order, each with its facets (ascending) and the rectangle of
+// their cubes; no tiling: one tile over whole slices.
+struct FacetTile {
+  std::vector<int64_t> facets;
+  std::optional<std::array<int64_t, 4>> cubeRect;  // x0, y0, x1, y1 (ExtractOptions)
+};
+
+std::vector<FacetTile> facetTiles(const FacetIndex& index, const VolumeHeader& header, int64_t tileCubes) {
+  const int64_t facetCount = static_cast<int64_t>(index.entries.size());
+  if (tileCubes <= 0) {
+    FacetTile whole;
+    whole.facets.resize(static_cast<size_t>(facetCount));
+    std::iota(whole.facets.begin(), whole.facets.end(), int64_t{0});
+    return {std::move(whole)};
+  }
+  // Cube corners run from -1 (the void padding) to n - 1.
+  const int64_t tilesX = (header.dims.nx + 1 + tileCubes - 1) / tileCubes;
+  const int64_t tilesY = (header.dims.ny + 1 + tileCubes - 1) / tileCubes;
+  std::vector<FacetTile> tiles(static_cast<size_t>(tilesX * tilesY));
+  for (int64_t f = 0; f < facetCount; ++f) {
+    const FacetIndexEntry& entry = index.entries[static_cast<size_t>(f)];
+    const int64_t tx = (entry.cubeMin[0] + 1) / tileCubes, ty = (entry.cubeMin[1] + 1) / tileCubes;
+    FacetTile& tile = tiles[static_cast<size_t>(ty * tilesX + tx)];
+    tile.facets.push_back(f);
+    std::array<int64_t, 4> rect = tile.cubeRect.value_or(
+        std::array<int64_t, 4>{entry.cubeMin[0], entry.cubeMin[1], entry.cubeMax[0] + 1, entry.cubeMax[1] + 1});
+    rect[0] = std::min(rect[0], entry.cubeMin[0]);
+    rect[1] = std::min(rect[1], entry.cubeMin[1]);
+    rect[2] = std::max(rect[2], entry.cubeMax[0] + 1);
+    rect[3] = std::max(rect[3], entry.cubeMax[1] + 1);
+    tile.cubeRect = rect;
+  }
+  std::erase_if(tiles, [](const FacetTile& tile) { return tile.facets.empty(); });
+  return tiles;
+}
+
 std::unordered_map<uint64_t, int64_t> facetsByPair(const FacetIndex& index) {
   std::unordered_map<uint64_t, int64_t> facetOfPair;
   facetOfPair.reserve(index.entries.size());
@@ -246,14 +277,14 @@ FacetStageStats runFacetStage(VolumeReader& volume, const FacetIndex& index, Fac
     stats.hookTriangles += summary.hookTriangles;
   });
   const std::unordered_map<uint64_t, int64_t> facetOfPair = facetsByPair(index);
-
-  // Facets in the order they complete (last layer), ties by id.
-  std::vector<int64_t> completion(static_cast<size_t>(facetCount));
-  std::iota(completion.begin(), completion.end(), 0);
-  std::stable_sort(completion.begin(), completion.end(), [&](int64_t p, int64_t q) {
-    return index.entries[p].lastLayer() < index.entries[q].lastLayer();
-  });
-  size_t nextComplete = 0;
+  const std::vector<FacetTile> tiles = facetTiles(index, header, options.tileCubes);
+  stats.tiles = static_cast<int64_t>(tiles.size());
+  // Recent slices stay decoded: a chunk's extraction and the windows of the
+  // batches after it read mostly the same slices (a window spans at most the
+  // tallest facet, a chunk and the margins).
+  int64_t tallest = 1;
+  for (const FacetIndexEntry& entry : index.entries) tallest = std::max(tallest, entry.lastLayer() - entry.firstLayer() + 1);
+  SliceCacheReader cache(volume, tallest + options.chunkLayers + 10);
 
   std::unordered_map<int64_t, OpenFacet> open;
   int64_t openTriangles = 0;
@@ -264,7 +295,7 @@ FacetStageStats runFacetStage(VolumeReader& volume, const FacetIndex& index, Fac
     if (batch.empty()) return;
     std::vector<OpenFacet*> facets(batch.size());
     for (size_t i = 0; i < batch.size(); ++i) facets[i] = &open.at(batch[i]);
-    BatchOutput output = simplifyBatch(volume, index, lattice, batch, facets, options);
+    BatchOutput output = simplifyBatch(cache, index, lattice, batch, facets, options);
     stats.simplifySeconds += output.seconds;
     stats.maxWindowSlices = std::max(stats.maxWindowSlices, output.windowSlices);
     auto storeStart = Clock::now();
@@ -289,40 +320,56 @@ FacetStageStats runFacetStage(VolumeReader& volume, const FacetIndex& index, Fac
     if (options.checkpoint) options.checkpoint();
   };
 
+  std::vector<uint8_t> inTile(static_cast<size_t>(facetCount), 0);
   std::vector<int64_t> batch;
-  for (int64_t layer = 0; layer <= nz; layer += options.chunkLayers) {
-    const int64_t layerEnd = std::min(layer + options.chunkLayers, nz + 1);
-    // Skip extraction when every facet of these layers is stored already.
-    bool needed = false;
-    for (size_t k = nextComplete; k < completion.size() && !needed; ++k) {
-      const int64_t f = completion[k];
-      needed = !stored[f] && index.entries[f].firstLayer() < layerEnd;
-    }
-    if (needed) {
-      auto extractStart = Clock::now();
-      // A few layers per piece: the piece's own mesh is transient, routed
-      // into the open facets and dropped (pieces of consecutive layers merge
-      // into exactly the chunk's mesh, in the same triangle order).
-      for (int64_t pieceBegin = layer; pieceBegin < layerEnd; pieceBegin += kPieceLayers) {
-        ExtractOptions extractOptions;
-        extractOptions.layerBegin = pieceBegin;
-        extractOptions.layerEnd = std::min(pieceBegin + kPieceLayers, layerEnd);
-        const ExtractResult piece = extractMidpointSurface(volume, extractOptions);
-        openTriangles += routeTriangles(piece, lattice, facetOfPair, [&](int64_t f) { return !stored[f]; }, open);
+  for (const FacetTile& tile : tiles) {
+    // The tile's facets in the order they complete (last layer), ties by id.
+    std::vector<int64_t> completion = tile.facets;
+    std::stable_sort(completion.begin(), completion.end(), [&](int64_t p, int64_t q) {
+      return index.entries[p].lastLayer() < index.entries[q].lastLayer();
+    });
+    for (int64_t f : tile.facets) inTile[static_cast<size_t>(f)] = 1;
+    size_t nextComplete = 0;
+    for (int64_t layer = 0; layer <= nz && nextComplete < completion.size(); layer += options.chunkLayers) {
+      const int64_t layerEnd = std::min(layer + options.chunkLayers, nz + 1);
+      // Skip extraction when every facet of these layers is stored already.
+      bool needed = false;
+      for (size_t k = nextComplete; k < completion.size() && !needed; ++k) {
+        const int64_t f = completion[k];
+        needed = !stored[f] && index.entries[f].firstLayer() < layerEnd;
       }
-      stats.extractSeconds += since(extractStart);
-      stats.maxOpenTriangles = std::max(stats.maxOpenTriangles, openTriangles);
+      if (needed) {
+        auto extractStart = Clock::now();
+        // A few layers per piece: the piece's own mesh is transient, routed
+        // into the open facets and dropped (pieces of consecutive layers
+        // merge into exactly the chunk's mesh, in the same triangle order;
+        // a facet's triangles come in the same order for any rectangle).
+        for (int64_t pieceBegin = layer; pieceBegin < layerEnd; pieceBegin += kPieceLayers) {
+          ExtractOptions extractOptions;
+          extractOptions.layerBegin = pieceBegin;
+          extractOptions.layerEnd = std::min(pieceBegin + kPieceLayers, layerEnd);
+          extractOptions.cubeRect = tile.cubeRect;
+          const ExtractResult piece = extractMidpointSurface(cache, extractOptions);
+          openTriangles += routeTriangles(
+              piece, lattice, facetOfPair, [&](int64_t f) { return inTile[static_cast<size_t>(f)] && !stored[f]; },
+              open);
+        }
+        stats.extractSeconds += since(extractStart);
+        stats.maxOpenTriangles = std::max(stats.maxOpenTriangles, openTriangles);
+      }
+      // Facets whose last layer is below layerEnd are complete.
+      while (nextComplete < completion.size() && index.entries[completion[nextComplete]].lastLayer() < layerEnd) {
+        const int64_t f = completion[nextComplete++];
+        if (stored[f]) continue;
+        open[f];  // a pair touching only across a cube diagonal has no triangles: store it empty
+        batch.push_back(f);
+      }
+      std::sort(batch.begin(), batch.end());
+      processBatch(batch);
     }
-    // Facets whose last layer is below layerEnd are complete.
-    while (nextComplete < completion.size() && index.entries[completion[nextComplete]].lastLayer() < layerEnd) {
-      const int64_t f = completion[nextComplete++];
-      if (stored[f]) continue;
-      open[f];  // a pair touching only across a cube diagonal has no triangles: store it empty
-      batch.push_back(f);
-    }
-    std::sort(batch.begin(), batch.end());
-    processBatch(batch);
+    for (int64_t f : tile.facets) inTile[static_cast<size_t>(f)] = 0;
   }
+  stats.sliceReads = cache.stats().misses;
   progress.end();
   if (!open.empty()) throw Error(fmt::format("{} facets left open after the last layer", open.size()));
   stats.seconds = since(start);

@@ -13,6 +13,7 @@
 #include <numeric>
 #include <optional>
 #include <thread>
+#include <unordered_map>
 
 #include "grainmesh/errors.hpp"
 #include "grainmesh/extract/facet_index.hpp"
@@ -130,6 +131,7 @@ int64_t directoryBytes(const fs::path& folder) {
 // Distributed facet stage: about this many units per rank (or share), so the
 // dynamic hand-out can even out units of unequal cost.
 constexpr int64_t kFacetUnitsPerProcess = 8;
+constexpr int64_t kBaseBytes = int64_t{160} << 20;  // process, facet index, libraries
 constexpr double kTrianglesPerPairCube = 4.8;
 // Open facets: mesh arrays, per-facet id map, hook flags, the chunk being
 // routed. Measured: the 800x213x71 facet stage peaked at 983 MiB RSS against
@@ -140,34 +142,61 @@ constexpr double kGluedFraction = 0.6;        // per-facet output / midpoint tri
 
 // `perFacetSimplify`: facets are simplified alone before the glue (which
 // then holds about kGluedFraction of the midpoint triangles, else all).
+// `tileCubes` > 0: the per-facet stage sweeps xy tiles of that many cubes
+// (FacetStageOptions::tileCubes), so only one tile's facets are open.
 MemoryPlan planMemory(const VolumeHeader& header, const FacetIndex& index, int64_t chunkLayers, bool simplify,
-                      bool perFacetSimplify) {
+                      bool perFacetSimplify, int64_t tileCubes) {
   MemoryPlan plan;
+  plan.tileCubes = tileCubes;
   plan.gluedFraction = perFacetSimplify ? kGluedFraction : 1.0;
   const Dims& d = header.dims;
   const int64_t sliceBytes = (d.nx + 2) * (d.ny + 2) * 4;
-  std::vector<double> openDelta(static_cast<size_t>(d.nz + 3), 0.0);
-  int64_t tallest = 0;
-  double total = 0;
-  for (const FacetIndexEntry& entry : index.entries) {
-    const double triangles = kTrianglesPerPairCube * static_cast<double>(entry.cubes);
-    openDelta[static_cast<size_t>(entry.firstLayer())] += triangles;
-    openDelta[static_cast<size_t>(entry.lastLayer() + 1)] -= triangles;
-    tallest = std::max(tallest, entry.lastLayer() - entry.firstLayer() + 1);
-    total += triangles;
+  // Facets by tile (the tile of the lowest cube corner, as the stage does).
+  const int64_t tilesX = tileCubes > 0 ? (d.nx + tileCubes) / tileCubes : 1;
+  std::vector<std::vector<size_t>> facetsOfTile;
+  std::unordered_map<int64_t, size_t> tileSlot;
+  for (size_t f = 0; f < index.entries.size(); ++f) {
+    const FacetIndexEntry& entry = index.entries[f];
+    const int64_t tile =
+        tileCubes > 0 ? (entry.cubeMin[1] + 1) / tileCubes * tilesX + (entry.cubeMin[0] + 1) / tileCubes : 0;
+    const auto [slot, added] = tileSlot.emplace(tile, facetsOfTile.size());
+    if (added) facetsOfTile.emplace_back();
+    facetsOfTile[slot->second].push_back(f);
   }
-  double open = 0, maxOpen = 0;
-  for (double delta : openDelta) maxOpen = std::max(maxOpen, open += delta);
+  int64_t tallest = 0;
+  double total = 0, maxOpen = 0, largestRect = 0;
+  std::vector<double> openDelta(static_cast<size_t>(d.nz + 3), 0.0);
+  for (const std::vector<size_t>& facets : facetsOfTile) {
+    std::fill(openDelta.begin(), openDelta.end(), 0.0);
+    std::array<int64_t, 4> rect{d.nx, d.ny, -1, -1};
+    for (size_t f : facets) {
+      const FacetIndexEntry& entry = index.entries[f];
+      const double triangles = kTrianglesPerPairCube * static_cast<double>(entry.cubes);
+      openDelta[static_cast<size_t>(entry.firstLayer())] += triangles;
+      openDelta[static_cast<size_t>(entry.lastLayer() + 1)] -= triangles;
+      tallest = std::max(tallest, entry.lastLayer() - entry.firstLayer() + 1);
+      total += triangles;
+      rect = {std::min(rect[0], entry.cubeMin[0]), std::min(rect[1], entry.cubeMin[1]),
+              std::max(rect[2], entry.cubeMax[0] + 1), std::max(rect[3], entry.cubeMax[1] + 1)};
+    }
+    double open = 0;
+    for (double delta : openDelta) maxOpen = std::max(maxOpen, open += delta);
+    largestRect = std::max(largestRect, double(rect[2] - rect[0] + 6) * double(rect[3] - rect[1] + 6));
+  }
   // Facets are buffered until their chunk ends: up to one chunk more.
   plan.openFacetBytes = static_cast<int64_t>(maxOpen * kOpenTriangleBytes * (1.0 + double(chunkLayers) / 16.0));
-  plan.windowBytes = simplify ? sliceBytes * (tallest + chunkLayers + 8) : 0;
+  // The stage's slice cache (whole slices) and a batch's window (its
+  // facets' rectangle: the tile's, or the whole slice).
+  const int64_t windowSlices = tallest + chunkLayers + 10;
+  const double windowArea = tileCubes > 0 ? std::min(largestRect, double(d.nx + 2) * double(d.ny + 2))
+                                          : double(d.nx + 2) * double(d.ny + 2);
+  plan.windowBytes = simplify ? windowSlices * (sliceBytes + static_cast<int64_t>(windowArea) * 4) : 0;
   plan.glueBytes = static_cast<int64_t>(total * plan.gluedFraction * kGluedTriangleBytes);
   plan.wholeDomainBytes = simplify ? sliceBytes * (d.nz + 2) : 0;
   return plan;
 }
 
 // The block path (block_stage.hpp), for glued surfaces over the budget.
-constexpr int64_t kBaseBytes = int64_t{160} << 20;  // process, facet index, libraries
 constexpr double kFinalFraction = 0.1;          // final / midpoint triangles (measured 0.035-0.05)
 constexpr int64_t kOutputTriangleBytes = 160;   // final mesh, id map, writers' buffers
 constexpr int64_t kVerifyTriangleBytes = 250;   // verifier's grid and checks
@@ -377,15 +406,27 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
   const bool simplify = config.getBool("simplify.enabled");
   const int64_t chunkLayers = config.getInt("simplify.chunk_layers");
   const bool perFacetSimplify = simplify && config.getBool("simplify.per_facet");
-  const MemoryPlan plan = planMemory(header, index, chunkLayers, simplify, perFacetSimplify);
+  // The per-facet stage sweeps whole slices when its open facets fit the
+  // budget, else xy tiles as large as the budget allows.
+  const int64_t configuredTile = config.getInt("simplify.facet_tile_voxels");
+  MemoryPlan plan = planMemory(header, index, chunkLayers, simplify, perFacetSimplify, configuredTile);
+  if (configuredTile == 0) {
+    for (int64_t tile : {1024, 512, 256, 128, 64, 32}) {
+      if (kBaseBytes + plan.windowBytes + plan.openFacetBytes <= memoryLimit) break;
+      if (tile > std::max(header.dims.nx, header.dims.ny)) continue;
+      plan = planMemory(header, index, chunkLayers, simplify, perFacetSimplify, tile);
+    }
+  }
   stageReport("facet_index", since(indexStart),
               {{"facets", index.entries.size()},
+               {"facet_tile_voxels", plan.tileCubes},
                {"mixed_cubes", index.mixedCubes},
                {"memory_plan_bytes", plan.totalBytes()},
                {"memory_limit_bytes", memoryLimit}});
-  spdlog::info("facet index: {} facets, {} mixed cubes in {:.2f} s; planned peak {} of {} budget",
+  spdlog::info("facet index: {} facets, {} mixed cubes in {:.2f} s; planned peak {} of {} budget{}",
                index.entries.size(), index.mixedCubes, index.seconds, formatBytes(plan.totalBytes()),
-               formatBytes(memoryLimit));
+               formatBytes(memoryLimit),
+               plan.tileCubes > 0 ? fmt::format("; facets swept in tiles of {} voxels", plan.tileCubes) : "");
   // The glued surface and its simplification in memory when that fits (or
   // simplification is off); by spatial blocks otherwise (block_stage.hpp).
   const int64_t blockVoxels = config.getInt("simplify.block_voxels");
@@ -416,6 +457,7 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
   SimplifyOptions simplifyOptions = simplifyOptionsFromConfig(config);
   FacetStageOptions facetOptions;
   facetOptions.chunkLayers = chunkLayers;
+  facetOptions.tileCubes = plan.tileCubes;
   facetOptions.simplify = simplify && config.getBool("simplify.per_facet");
   facetOptions.simplifyOptions = simplifyOptions;
   // One count of unit boundaries (the store drops the pages it wrote itself).
@@ -430,6 +472,8 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
                 {"collapses", facetStats.collapses},
                 {"max_open_triangles", facetStats.maxOpenTriangles},
                 {"max_window_slices", facetStats.maxWindowSlices},
+                {"tiles", facetStats.tiles},
+                {"slice_reads", facetStats.sliceReads},
                 {"extract_seconds", facetStats.extractSeconds},
                 {"simplify_seconds", facetStats.simplifySeconds},
                 {"store_seconds", facetStats.storeSeconds},

@@ -1,5 +1,6 @@
 #include "grainmesh/pipeline/facet_stage.hpp"
 
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -119,6 +120,36 @@ TEST(FacetStage, StoredFacetsAreSkippedOnAResumedRun) {
   EXPECT_EQ(store.size(), static_cast<int64_t>(index.entries.size()));
   const SurfaceMesh glued = glueFacets(store);
   EXPECT_EQ(triangleKeys(glued), triangleKeys(extractMidpointSurface(volume).mesh));
+}
+
+// Wide slices: the sweep tile by tile keeps fewer facets open and stores the
+// same records byte for byte as one sweep over whole slices.
+TEST(FacetStage, TiledSweepStoresTheWholeSliceSweepsRecordsByteForByte) {
+  MemoryVolume volume = voronoi({40, 34, 12}, 30, 3);
+  const FacetIndex index = buildFacetIndex(volume);
+  testing::ScratchDir scratch;
+  FacetStageOptions options;
+  options.chunkLayers = 3;
+  FacetStore whole(scratch / "whole");
+  const FacetStageStats wholeStats = runFacetStage(volume, index, whole, options);
+  EXPECT_EQ(wholeStats.tiles, 1);
+  EXPECT_EQ(wholeStats.sliceReads, volume.header().dims.nz);  // the slice cache: each slice decoded once
+  EXPECT_GT(wholeStats.collapses, 0);
+  for (int64_t tileCubes : {int64_t{8}, int64_t{15}}) {
+    options.tileCubes = tileCubes;
+    FacetStore tiled(scratch / fmt::format("tiled{}", tileCubes));
+    const FacetStageStats stats = runFacetStage(volume, index, tiled, options);
+    EXPECT_GT(stats.tiles, 4) << tileCubes;
+    EXPECT_LT(stats.maxOpenTriangles, wholeStats.maxOpenTriangles) << tileCubes;
+    EXPECT_EQ(stats.midpointTriangles, wholeStats.midpointTriangles);
+    EXPECT_EQ(stats.outputTriangles, wholeStats.outputTriangles);
+    ASSERT_EQ(tiled.size(), whole.size());
+    for (int64_t f = 0; f < static_cast<int64_t>(index.entries.size()); ++f) {
+      const std::optional<FacetRecord> a = whole.get(f), b = tiled.get(f);
+      ASSERT_TRUE(a.has_value() && b.has_value()) << "facet " << f;
+      EXPECT_EQ(encodeFacetRecord(*a), encodeFacetRecord(*b)) << "tile " << tileCubes << ", facet " << f;
+    }
+  }
 }
 
 // Distributed runs compute facets in units of any grouping (issue 8): each

@@ -95,6 +95,28 @@ TEST_F(RunCli, PerFacetAndInMemorySimplificationAgreeWithinFivePercent) {
   EXPECT_TRUE(readJson(scratch / "whole" / "report.json")["stages"]["verify"]["passed"].get<bool>());
 }
 
+TEST_F(RunCli, TiledFacetStageGivesTheWholeSliceOutputsByteForByte) {
+  ASSERT_EQ(runCli("-q run " + config("whole").string()).exitCode, 0);
+  const auto tiled = runCli("-q run " + config("tiled", "facet_tile_voxels = 8\n").string());
+  ASSERT_EQ(tiled.exitCode, 0) << tiled.output;
+  const nlohmann::json wholeReport = readJson(scratch / "whole" / "report.json");
+  const nlohmann::json tiledReport = readJson(scratch / "tiled" / "report.json");
+  EXPECT_EQ(wholeReport["stages"]["facets"]["tiles"], 1);
+  // 14 grains: 7 of the 16 tiles of 8 cubes hold a facet's lowest corner.
+  EXPECT_GE(tiledReport["stages"]["facets"]["tiles"].get<int64_t>(), 4);
+  EXPECT_EQ(tiledReport["stages"]["facet_index"]["facet_tile_voxels"], 8);
+  EXPECT_LT(tiledReport["stages"]["facets"]["max_open_triangles"].get<int64_t>(),
+            wholeReport["stages"]["facets"]["max_open_triangles"].get<int64_t>());
+  for (const char* file : {"surface.ply", "surface.drc"}) {
+    EXPECT_EQ(readBytes(scratch / "whole" / file), readBytes(scratch / "tiled" / file)) << file;
+  }
+  // HDF5 files carry their own metadata: the mesh itself is compared.
+  const SurfaceMesh wholeMesh = readDream3dSurfaceMesh(scratch / "whole" / "surface.dream3d");
+  const SurfaceMesh tiledMesh = readDream3dSurfaceMesh(scratch / "tiled" / "surface.dream3d");
+  EXPECT_EQ(wholeMesh.triangles, tiledMesh.triangles);
+  EXPECT_EQ(wholeMesh.vertices, tiledMesh.vertices);
+}
+
 TEST_F(RunCli, KillNineInTheFacetStageThenResumeGivesIdenticalOutputs) {
   ASSERT_EQ(runCli("-q run " + config("reference").string()).exitCode, 0);
   const fs::path crashed = config("crashed");

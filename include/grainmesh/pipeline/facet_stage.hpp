@@ -28,6 +28,13 @@ struct FacetStageOptions {
   int64_t chunkLayers = 8;     // cube layers extracted at a time
   bool simplify = true;        // off: facets are stored as extracted
   SimplifyOptions simplifyOptions;  // per facet; hooks are added as locked triangles
+  // Sweep the volume tile by tile: facets go to the xy tile (this many cubes
+  // on a side) of their lowest cube corner and each tile is swept bottom to
+  // top over its facets' rectangle alone, so only one tile's facets are open
+  // at a time (wide slices), at the cost of reading the volume once per
+  // tile. 0: one sweep over whole slices. A record depends on its facet
+  // alone, so the store is the same for any tiling.
+  int64_t tileCubes = 0;
   // Called between batches (unit boundaries); may throw InterruptedError.
   std::function<void()> checkpoint;
 };
@@ -43,6 +50,8 @@ struct FacetStageStats {
   int64_t collapses = 0;  // in this run only
   int64_t maxOpenTriangles = 0;   // largest number of buffered triangles
   int64_t maxWindowSlices = 0;    // tallest window of label slices
+  int64_t tiles = 0;              // tiles swept (1 without tiling)
+  int64_t sliceReads = 0;         // label slices decoded (the slice cache's misses)
   double extractSeconds = 0, simplifySeconds = 0, storeSeconds = 0, seconds = 0;
 };
 

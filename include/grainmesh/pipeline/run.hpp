@@ -69,6 +69,7 @@ struct MemoryPlan {
   int64_t glueBytes = 0;        // the glued surface and its simplification
   int64_t wholeDomainBytes = 0; // labels of the whole volume (whole-surface pass)
   double gluedFraction = 1.0;   // expected glued / midpoint triangles
+  int64_t tileCubes = 0;        // per-facet stage tiles (0: whole slices)
   int64_t totalBytes() const;
 };
 
