@@ -329,6 +329,13 @@ class Report:
                 if k not in ("seconds", "peak_memory_bytes", "input") and not isinstance(v, (dict, list, float)))
             rows.append([stage, fmt_s(data.get("seconds")), fmt_mib(data.get("peak_memory_bytes")), counts])
         self.table(["stage", "time", "peak so far", "counts"], rows)
+        blocks = stages.get("blocks", {})
+        if "simplify_seconds" in blocks:
+            self.out(f"Block time: reading cells {fmt_s(blocks.get('load_seconds'))}, labels "
+                     f"{fmt_s(blocks.get('domain_seconds'))}, simplification {fmt_s(blocks.get('simplify_seconds'))} "
+                     f"(of which serial phases {fmt_s(blocks.get('simplify_serial_seconds'))}), writing back "
+                     f"{fmt_s(blocks.get('store_seconds'))}.")
+            self.out()
         rounds = stages.get("blocks", {}).get("rounds") or []
         if rounds:
             self.out("Block rounds (two passes each; another round while the result is too large for the final "

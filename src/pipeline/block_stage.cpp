@@ -459,6 +459,9 @@ struct Range {
 };
 
 // Block j of a pass along one axis.
+// Blocks above this many loaded triangles are simplified in slab phases.
+constexpr int64_t kBlockParallelMinTriangles = 20000;
+
 Range blockRange(int64_t j, int64_t blockCells, int64_t shift, int64_t cells, int64_t count) {
   Range r;
   r.lo = std::max<int64_t>(0, j * blockCells - shift);
@@ -671,6 +674,7 @@ class BlockRunner {
     const WorldBox window = owned.grown(margin_);
     std::vector<int64_t> loadedCells;
     SurfaceMesh input = load(window, loadedCells);
+    result.loadSeconds = since(start);
     result.loadedTriangles = static_cast<int64_t>(input.triangles.size());
     const std::vector<std::pair<std::string, std::string>> meta{{"progress", nextProgress}};
     if (input.triangles.empty()) {
@@ -716,18 +720,33 @@ class BlockRunner {
         }
       }
       std::vector<uint8_t> free = freeVertices(input, freeBox, window);
+      if (pass == 1 && options_.seamVoxels > 0) {
+        for (size_t v = 0; v < free.size(); ++v) free[v] = free[v] && nearFirstPassSeam(input.vertices[v]);
+      }
       const int64_t freeCount = std::count(free.begin(), free.end(), uint8_t{1});
       if (attempt == 0) result.freeVertices = freeCount;
       if (freeCount == 0) break;
-      if (!domain) domain.emplace(DomainLabels::fromVolumeBox(volume_, begin, end));
+      if (!domain) {
+        const auto domainStart = Clock::now();
+        domain.emplace(DomainLabels::fromVolumeBox(volume_, begin, end));
+        result.domainSeconds = since(domainStart);
+      }
       SimplifyOptions simplifyOptions = options_.simplifyOptions;
+      // Slab phases even for small blocks: blocks run one at a time, so a
+      // serial block leaves the other cores idle.
+      simplifyOptions.parallelMinTriangles = std::min(simplifyOptions.parallelMinTriangles, kBlockParallelMinTriangles);
       simplifyOptions.lockedTriangles.clear();
       simplifyOptions.lockedVertices.clear();
       for (size_t v = 0; v < free.size(); ++v) {
         if (!free[v]) simplifyOptions.lockedVertices.push_back(static_cast<int32_t>(v));
       }
       SurfaceMesh mesh = input;
+      const auto simplifyStart = Clock::now();
       const SimplifyResult simplified = simplifySurface(mesh, *domain, simplifyOptions);
+      result.simplifySeconds += since(simplifyStart);
+      result.serialSeconds += simplified.stats.serialSeconds;
+      result.sweepSeconds += simplified.stats.sweepSeconds;
+      result.sweepCollapses += simplified.stats.sweepCollapses;
       ++result.attempts;
       if (!contained(input, mesh, simplified.vertexMap, free, window)) {
         spdlog::debug("block {}/{}: a free vertex left the window; retrying with a smaller block", pass, block);
@@ -736,11 +755,13 @@ class BlockRunner {
       result.changed = true;
       result.collapses = simplified.stats.collapsesAccepted;
       result.outputTriangles = static_cast<int64_t>(mesh.triangles.size());
+      const auto storeStart = Clock::now();
       const auto chunks = chunksByCell(mesh, layout_, header_);
       mesh = SurfaceMesh{};
       input = SurfaceMesh{};
       store_.update(loadedCells, chunks, meta);
       store_.releaseMappedPages();
+      result.storeSeconds = since(storeStart);
       result.seconds = since(start);
       return result;
     }
@@ -802,6 +823,22 @@ class BlockRunner {
     }
     store_.releaseMappedPages();
     return mesh;
+  }
+
+  // Within options.seamVoxels of a face between two first-pass blocks: the
+  // second pass revisits the first pass's seams; deeper vertices had their
+  // whole block around them already, and retrying them refuses nearly all.
+  bool nearFirstPassSeam(const Vec3& p) const {
+    const double period = static_cast<double>(options_.plan.blockCells * layout_.cellVoxels);
+    for (int a = 0; a < 3; ++a) {
+      const int64_t blocks = passBlocks_[0][static_cast<size_t>(a)];
+      if (blocks < 2) continue;
+      // Voxel units from the cell grid's origin (index -1); faces at k * period.
+      const double u = (p[a] - header_.origin[a]) / header_.spacing[a] + 1;
+      const double k = std::clamp(std::round(u / period), 1.0, static_cast<double>(blocks - 1));
+      if (std::fabs(u - k * period) < static_cast<double>(options_.seamVoxels)) return true;
+    }
+    return false;
   }
 
   // Free: strictly inside `freeBox` with every neighbour inside the window.
@@ -883,7 +920,13 @@ BlockPassStats runBlockPasses(VolumeReader& volume, BlockStore& store, const Blo
       stats.unchangedBlocks += !result.changed;
       stats.maxLoadedTriangles = std::max(stats.maxLoadedTriangles, result.loadedTriangles);
       stats.maxDomainVoxels = std::max(stats.maxDomainVoxels, result.domainVoxels);
-      stats.simplifySeconds += result.seconds;
+      stats.loadSeconds += result.loadSeconds;
+      stats.domainSeconds += result.domainSeconds;
+      stats.simplifySeconds += result.simplifySeconds;
+      stats.storeSeconds += result.storeSeconds;
+      stats.serialSeconds += result.serialSeconds;
+      stats.sweepSeconds += result.sweepSeconds;
+      stats.sweepCollapses += result.sweepCollapses;
       progress.update(done + 1);
       if (blockDone) blockDone(result);
       if (options.checkpoint) options.checkpoint();

@@ -1284,7 +1284,9 @@ SimplifyResult simplifySurface(SurfaceMesh& surface, const DomainLabels& domain,
 
   EdgeList pending = allEdges(mesh);
   CollisionCounters counters;
-  auto runPhase = [&](int slabCells, int shift, int parity) {
+  auto runPhase = [&](int slabAxis, int slabCells, int shift, int parity) {
+    const auto phaseStart = Clock::now();
+    shared.slabAxis = slabAxis;
     shared.slabCells = slabCells;
     shared.slabShift = shift;
     int slabs = 1;
@@ -1338,27 +1340,38 @@ SimplifyResult simplifySurface(SurfaceMesh& surface, const DomainLabels& domain,
     keep.erase(std::unique(keep.begin(), keep.end()), keep.end());
     pending.swap(keep);
     ++stats.phases;
+    (slabCells == 0 ? stats.serialSeconds : stats.parallelSeconds) +=
+        std::chrono::duration<double>(Clock::now() - phaseStart).count();
   };
 
-  // Slabs along the longest axis (in index cells); small meshes go serial.
-  int axis = 0;
-  for (int a = 1; a < 3; ++a) {
-    if (shared.index.cells()[static_cast<size_t>(a)] > shared.index.cells()[static_cast<size_t>(axis)]) axis = a;
-  }
-  shared.slabAxis = axis;
+  // Slabs along the longest axis (in index cells), then across the second
+  // longest: an edge deferred at a border of the first axis's slabs lies
+  // inside one of the second's, so only edges near both borders are left
+  // for the serial pass. Small meshes go serial.
+  std::array<int, 3> axes{0, 1, 2};
+  std::stable_sort(axes.begin(), axes.end(), [&](int p, int q) {
+    return shared.index.cells()[static_cast<size_t>(p)] > shared.index.cells()[static_cast<size_t>(q)];
+  });
   const int slabCells = options.slabCells;
-  const bool parallel = slabCells > 0 && options.targetTriangles == 0 &&
-                        stats.inputTriangles >= options.parallelMinTriangles &&
-                        shared.index.cells()[static_cast<size_t>(axis)] >= 4 * slabCells;
+  auto sliceable = [&](int axis) {
+    return slabCells > 0 && shared.index.cells()[static_cast<size_t>(axis)] >= 4 * slabCells;
+  };
+  const bool parallel =
+      sliceable(axes[0]) && options.targetTriangles == 0 && stats.inputTriangles >= options.parallelMinTriangles;
+  const bool crossRound = parallel && options.crossSlabRound && sliceable(axes[1]);
   auto runSchedule = [&] {
     if (parallel) {
       for (int round = 0; round < 2; ++round) {
         const int shift = round == 0 ? 0 : slabCells / 2;
-        runPhase(slabCells, shift, 0);
-        runPhase(slabCells, shift, 1);
+        runPhase(axes[0], slabCells, shift, 0);
+        runPhase(axes[0], slabCells, shift, 1);
+      }
+      if (crossRound) {
+        runPhase(axes[1], slabCells, 0, 0);
+        runPhase(axes[1], slabCells, 0, 1);
       }
     }
-    runPhase(0, 0, 0);
+    runPhase(axes[0], 0, 0, 0);
   };
   runSchedule();
   // Final sweeps: every edge left gets another try (their neighbourhoods
@@ -1366,9 +1379,12 @@ SimplifyResult simplifySurface(SurfaceMesh& surface, const DomainLabels& domain,
   for (int sweep = 0; sweep < options.finalSweeps; ++sweep) {
     if (options.targetTriangles > 0 && mesh.liveTriangles() <= options.targetTriangles) break;
     const int64_t before = stats.collapsesAccepted;
+    const auto sweepStart = Clock::now();
     pending = allEdges(mesh);
     runSchedule();
     ++stats.sweeps;
+    stats.sweepSeconds += std::chrono::duration<double>(Clock::now() - sweepStart).count();
+    stats.sweepCollapses += stats.collapsesAccepted - before;
     if (stats.collapsesAccepted == before) break;
   }
   progress.end();

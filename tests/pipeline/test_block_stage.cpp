@@ -140,6 +140,28 @@ TEST(BlockStage, BlockResultIsValidAndWithinFivePercentOfTheWholeSurfacePass) {
   EXPECT_TRUE(report.passed()) << formatVerifySummary(report);
 }
 
+// The second pass revisits the first pass's seams only: it frees fewer
+// vertices, and the result stays valid and as small (within 1%).
+TEST(BlockStage, SecondPassFreesOnlyVerticesNearTheFirstPassSeams) {
+  std::array<int64_t, 2> secondPassFree{}, triangles{};
+  for (int64_t seam : {int64_t{0}, int64_t{4}}) {
+    Fixture f({40, 32, 16}, 24, 9);
+    BlockStageOptions options;
+    options.plan = f.plan(24);
+    options.seamVoxels = seam;
+    runBlockPasses(f.volume, f.blocks, options, nullProgress(), [&](const BlockResult& r) {
+      if (r.pass == 1) secondPassFree[seam > 0] += r.freeVertices;
+    });
+    const SurfaceMesh blocked = assembleBlockSurface(f.blocks);
+    triangles[seam > 0] = static_cast<int64_t>(blocked.triangles.size());
+    const VerifyReport report = verifyMesh(f.volume, blocked, VerifyOptions{});
+    EXPECT_TRUE(report.passed()) << "seam " << seam << ": " << formatVerifySummary(report);
+  }
+  EXPECT_GT(secondPassFree[0], 0);
+  EXPECT_LT(secondPassFree[1], secondPassFree[0] * 3 / 4) << secondPassFree[1] << " vs " << secondPassFree[0];
+  EXPECT_NEAR(double(triangles[1]) / double(triangles[0]), 1.0, 0.01) << triangles[1] << " vs " << triangles[0];
+}
+
 TEST(BlockStage, ResultDoesNotDependOnTheThreadCount) {
   std::vector<SurfaceMesh> meshes;
   for (int threads : {1, 2}) {

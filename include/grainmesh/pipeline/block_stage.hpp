@@ -164,6 +164,9 @@ BlockPlan planBlocks(const BlockStore& store, const VolumeHeader& header, const 
 struct BlockStageOptions {
   BlockPlan plan;
   SimplifyOptions simplifyOptions;  // lockedVertices/lockedTriangles are set per block
+  // The second pass frees only vertices within this many voxels of a face
+  // between two first-pass blocks (the seams it is there for); 0: all.
+  int64_t seamVoxels = 8;
   // Called after every committed block (a unit boundary); may throw
   // InterruptedError.
   std::function<void()> checkpoint;
@@ -175,6 +178,12 @@ struct BlockResult {
   int64_t loadedTriangles = 0, freeVertices = 0, outputTriangles = 0, collapses = 0, domainVoxels = 0;
   int attempts = 0;     // simplifications run (a failed containment check retries)
   bool changed = false; // false: nothing free, or left as it was
+  // Where the time went: reading the cells, the labels, simplifying (every
+  // attempt), writing the result back.
+  double loadSeconds = 0, domainSeconds = 0, simplifySeconds = 0, storeSeconds = 0;
+  double serialSeconds = 0;  // of simplifySeconds, in serial phases (SimplifyStats)
+  double sweepSeconds = 0;   // of simplifySeconds, in the final sweeps
+  int64_t sweepCollapses = 0;
   double seconds = 0;
 };
 
@@ -183,7 +192,10 @@ struct BlockPassStats {
   int64_t inputTriangles = 0, outputTriangles = 0;  // of the whole store, before and after
   int64_t collapses = 0, retries = 0, unchangedBlocks = 0;
   int64_t maxLoadedTriangles = 0, maxDomainVoxels = 0;
-  double simplifySeconds = 0, seconds = 0;
+  double loadSeconds = 0, domainSeconds = 0, simplifySeconds = 0, storeSeconds = 0, serialSeconds = 0;
+  double sweepSeconds = 0;
+  int64_t sweepCollapses = 0;
+  double seconds = 0;
 };
 
 // Runs (or continues, from the store's recorded progress) both passes.

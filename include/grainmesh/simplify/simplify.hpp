@@ -28,7 +28,8 @@
 // Parallelism (deterministic for any thread count): the domain is cut into
 // slabs of whole index cells along its longest axis; every other slab is
 // simplified concurrently, then the others, then the same with the cuts
-// shifted by half a slab, then one serial pass over what was left. A slab may
+// shifted by half a slab, then the same once with slabs across the second
+// longest axis, then one serial pass over what was left. A slab may
 // only edit vertices it owns and triangles whose vertices it all owns.
 #include <array>
 #include <cstdint>
@@ -93,6 +94,10 @@ struct SimplifyOptions {
   // slabs.
   int slabCells = 6;
   int64_t parallelMinTriangles = 200000;
+  // After the two rounds of slabs along the longest axis, one round of slabs
+  // across the second longest takes the edges deferred at their borders, so
+  // less is left for the serial pass.
+  bool crossSlabRound = true;
   // Edge of the self-intersection index cells, in voxels. 2 rather than 1:
   // an eighth of the cells (24 bytes each, empty or not) and fewer repeated
   // entries per query, about 8% faster (docs/benchmark_log.md, session 6).
@@ -142,6 +147,9 @@ struct SimplifyStats {
   int phases = 0;
   int sweeps = 0;  // final sweeps run
   int64_t serialCollapses = 0;  // accepted in the final serial pass
+  double parallelSeconds = 0, serialSeconds = 0;  // in slab phases and in serial ones
+  double sweepSeconds = 0;      // in the final sweeps (their phases included above)
+  int64_t sweepCollapses = 0;   // accepted in the final sweeps
   TriangleQuality quality;
   double seconds = 0;
   double collapsesPerSecond() const { return seconds > 0 ? static_cast<double>(collapsesAccepted) / seconds : 0; }
