@@ -223,7 +223,13 @@ def run_config(b, name, input_path, memory_limit, extra_sets=(), extra_args=(), 
     timing = b.timed([*launcher, *b.gm("run", config, *extra_args, *sets)], f"run-{name}", check=False)
     report_path = folder / "report.json"
     report = b.load(report_path) if report_path.exists() else None
-    return folder, {"timing": timing, "memory_limit": memory_limit, "report": report}
+    result = {"timing": timing, "memory_limit": memory_limit, "report": report}
+    if timing["exit_code"] != 0:
+        # The run's own error message (the log's last error line).
+        errors = [line for line in (b.work / "logs" / f"run-{name}.log").read_text(errors="replace").splitlines()
+                  if line.startswith("[E]")]
+        result["error"] = errors[-1][4:] if errors else None
+    return folder, result
 
 
 def file_sizes(b, folder, name):

@@ -316,6 +316,13 @@ class Report:
                     fmt_s(t["wall_seconds"]) if full else f"{r['size']}: {fmt_s(t['wall_seconds'])}",
                     t["wall_seconds"] <= 45 if full else None)
 
+    def run_failed(self, timing, target_text, paper, error=None):
+        """A run without a report.json: its exit code and message, and its target missed."""
+        self.out(f"The run failed (exit {timing['exit_code']}, `{timing['command']}`)" +
+                 (f": \"{error}\"" if error else "; see its log") + ".")
+        self.out()
+        self.target(6, target_text, paper, f"failed, exit {timing['exit_code']}", False)
+
     def run_stages(self, report):
         """The stage table of one run's report.json and its block rounds."""
         rows = []
@@ -358,10 +365,8 @@ class Report:
         report = r.get("report")
         timing = r["timing"]
         if not report:
-            self.out(f"The run failed (exit {timing['exit_code']}); see its log (`{timing['command']}`).")
-            self.out()
-            self.target(6, f"{r['size']} `grainmesh run` within 3 min and 1 GiB, verified", "87 min",
-                        f"failed, exit {timing['exit_code']}", False)
+            self.run_failed(timing, f"{r['size']} `grainmesh run` within 3 min and 1 GiB, verified", "87 min",
+                            r.get("error"))
             return
         self.run_stages(report)
         verify = report.get("stages", {}).get("verify", {})
@@ -408,9 +413,7 @@ class Report:
         report = r.get("report")
         timing = r["timing"]
         if not report:
-            self.out(f"The run failed (exit {timing['exit_code']}); see its log (`{timing['command']}`).")
-            self.out()
-            self.target(6, text, "", f"failed, exit {timing['exit_code']}", False)
+            self.run_failed(timing, text, "", r.get("error"))
             return
         self.run_stages(report)
         verify = report.get("stages", {}).get("verify", {})

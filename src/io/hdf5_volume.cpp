@@ -258,9 +258,14 @@ class Hdf5VolumeReader final : public VolumeReader {
     return space;
   }
 
+  // The slice's own shape (1, ny, nx[, 1]), the file selection's: with a flat
+  // memory space HDF5 maps every element to its chunk one by one (8.6 ms for
+  // an 800x213 slice, against ms for the whole shape).
   H5Id memorySliceSpace() const {
-    const hsize_t count = static_cast<hsize_t>(header_.dims.sliceVoxels());
-    return H5Id(H5Screate_simple(1, &count, nullptr));
+    std::vector<hsize_t> count(rank_, 1);
+    count[1] = static_cast<hsize_t>(header_.dims.ny);
+    count[2] = static_cast<hsize_t>(header_.dims.nx);
+    return H5Id(H5Screate_simple(static_cast<int>(rank_), count.data(), nullptr));
   }
 
   void readRawLabels(int64_t z, std::span<int32_t> labels) {
@@ -376,8 +381,7 @@ class Hdf5VolumeWriter final : public VolumeWriter {
     checkSlice(z, labels.size());
     std::lock_guard lock(detail::hdf5Mutex());
     H5Id fileSpace = sliceSpace(labels_, z);
-    const hsize_t count = labels.size();
-    H5Id memorySpace(H5Screate_simple(1, &count, nullptr));
+    H5Id memorySpace = memorySliceSpace();
     if (H5Dwrite(labels_, H5T_NATIVE_INT32, memorySpace, fileSpace, H5P_DEFAULT, labels.data()) < 0) {
       fail(fmt::format("cannot write label slice {}", z));
     }
@@ -389,8 +393,7 @@ class Hdf5VolumeWriter final : public VolumeWriter {
     checkSlice(z, grey.size());
     std::lock_guard lock(detail::hdf5Mutex());
     H5Id fileSpace = sliceSpace(optical_, z);
-    const hsize_t count = grey.size();
-    H5Id memorySpace(H5Screate_simple(1, &count, nullptr));
+    H5Id memorySpace = memorySliceSpace();
     if (H5Dwrite(optical_, H5T_NATIVE_FLOAT, memorySpace, fileSpace, H5P_DEFAULT, grey.data()) < 0) {
       fail(fmt::format("cannot write optical slice {}", z));
     }
@@ -441,6 +444,11 @@ class Hdf5VolumeWriter final : public VolumeWriter {
     const hsize_t count[3] = {1, static_cast<hsize_t>(header_.dims.ny), static_cast<hsize_t>(header_.dims.nx)};
     H5Sselect_hyperslab(space, H5S_SELECT_SET, start, nullptr, count, nullptr);
     return space;
+  }
+  // The selection's own shape (see the reader's memorySliceSpace).
+  H5Id memorySliceSpace() const {
+    const hsize_t count[3] = {1, static_cast<hsize_t>(header_.dims.ny), static_cast<hsize_t>(header_.dims.nx)};
+    return H5Id(H5Screate_simple(3, count, nullptr));
   }
 
   void writeAttribute(hid_t object, const char* name, std::vector<double> values) {

@@ -132,6 +132,11 @@ int64_t directoryBytes(const fs::path& folder) {
 // dynamic hand-out can even out units of unequal cost.
 constexpr int64_t kFacetUnitsPerProcess = 8;
 constexpr int64_t kBaseBytes = int64_t{160} << 20;  // process, facet index, libraries
+// work/volume.h5 is read many times (facet index, each facet tile, every
+// block's labels): stored uncompressed, a slice is read at memory speed
+// instead of being inflated each time (800x213x71: 96 s of 614 s of blocks
+// went to inflating labels).
+const VolumeWriteOptions kWorkVolumeOptions{VolumeFormat::kAuto, 0};
 constexpr double kTrianglesPerPairCube = 4.8;
 // Open facets: mesh arrays, per-facet id map, hook flags, the chunk being
 // routed. Measured: the 800x213x71 facet stage peaked at 983 MiB RSS against
@@ -363,7 +368,7 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
           readGapUnit(unitFile, gap, potts);
           return true;
         };
-        auto writer = openVolumeWriter(volumePath, interpolatedHeader(header));
+        auto writer = openVolumeWriter(volumePath, interpolatedHeader(header), kWorkVolumeOptions);
         const InterpolateResult interpolation = interpolate(*input, *writer, interpolateOptions, progress);
         writer->commit();
         details["method"] = config.getString("interpolate.method");
@@ -376,7 +381,7 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
         spdlog::info("interpolated {} unknown voxels of {} in {:.2f} s", interpolation.unknownVoxels, input->source(),
                      since(stageStart));
       } else if (coordinator) {
-        auto writer = openVolumeWriter(volumePath, header);
+        auto writer = openVolumeWriter(volumePath, header, kWorkVolumeOptions);
         copyVolume(*input, *writer);
         writer->commit();
       }
@@ -853,9 +858,10 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
       recordOutput(out / "surface.xdmf");
     }
     if (interpolated && config.getBool("output.interpolated")) {
-      fs::copy_file(volumePath, out / "interpolated.h5.tmp", fs::copy_options::overwrite_existing, error);
-      if (!error) fs::rename(out / "interpolated.h5.tmp", out / "interpolated.h5", error);
-      if (error) throw ResourceError(fmt::format("cannot write {}: {}", (out / "interpolated.h5").string(), error.message()));
+      // Compressed again for the user (the work copy is not).
+      auto writer = openVolumeWriter(out / "interpolated.h5", volume->header());
+      copyVolume(*volume, *writer);
+      writer->commit();
       recordOutput(out / "interpolated.h5");
     }
     config.write(out / "config.toml");
