@@ -200,13 +200,18 @@ int64_t routeTriangles(const ExtractResult& piece, const SurfaceVertexLattice& l
   return added;
 }
 
-// The sweep's tiles: every facet in the xy tile of its lowest cube corner,
-// tiles in row order, each with its facets (ascending) and the rectangle of
-// their cubes; no tiling: one tile over whole slices.
-struct FacetTile {
-  std::vector<int64_t> facets;
-  std::optional<std::array<int64_t, 4>> cubeRect;  // x0, y0, x1, y1 (ExtractOptions)
-};
+std::unordered_map<uint64_t, int64_t> facetsByPair(const FacetIndex& index) {
+  std::unordered_map<uint64_t, int64_t> facetOfPair;
+  facetOfPair.reserve(index.entries.size());
+  for (size_t f = 0; f < index.entries.size(); ++f) facetOfPair.emplace(pairKey(index.entries[f].labels), int64_t(f));
+  return facetOfPair;
+}
+
+}  // namespace
+
+bool isTripleLineVertex(const VolumeHeader& header, uint64_t vertexId) {
+  return isTripleLineVertex(SurfaceVertexLattice(header), vertexId);
+}
 
 std::vector<FacetTile> facetTiles(const FacetIndex& index, const VolumeHeader& header, int64_t tileCubes) {
   const int64_t facetCount = static_cast<int64_t>(index.entries.size());
@@ -235,19 +240,6 @@ std::vector<FacetTile> facetTiles(const FacetIndex& index, const VolumeHeader& h
   }
   std::erase_if(tiles, [](const FacetTile& tile) { return tile.facets.empty(); });
   return tiles;
-}
-
-std::unordered_map<uint64_t, int64_t> facetsByPair(const FacetIndex& index) {
-  std::unordered_map<uint64_t, int64_t> facetOfPair;
-  facetOfPair.reserve(index.entries.size());
-  for (size_t f = 0; f < index.entries.size(); ++f) facetOfPair.emplace(pairKey(index.entries[f].labels), int64_t(f));
-  return facetOfPair;
-}
-
-}  // namespace
-
-bool isTripleLineVertex(const VolumeHeader& header, uint64_t vertexId) {
-  return isTripleLineVertex(SurfaceVertexLattice(header), vertexId);
 }
 
 FacetStageStats runFacetStage(VolumeReader& volume, const FacetIndex& index, FacetStore& store,

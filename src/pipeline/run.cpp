@@ -13,7 +13,6 @@
 #include <numeric>
 #include <optional>
 #include <thread>
-#include <unordered_map>
 
 #include "grainmesh/errors.hpp"
 #include "grainmesh/extract/facet_index.hpp"
@@ -156,37 +155,25 @@ MemoryPlan planMemory(const VolumeHeader& header, const FacetIndex& index, int64
   plan.gluedFraction = perFacetSimplify ? kGluedFraction : 1.0;
   const Dims& d = header.dims;
   const int64_t sliceBytes = (d.nx + 2) * (d.ny + 2) * 4;
-  // Facets by tile (the tile of the lowest cube corner, as the stage does).
-  const int64_t tilesX = tileCubes > 0 ? (d.nx + tileCubes) / tileCubes : 1;
-  std::vector<std::vector<size_t>> facetsOfTile;
-  std::unordered_map<int64_t, size_t> tileSlot;
-  for (size_t f = 0; f < index.entries.size(); ++f) {
-    const FacetIndexEntry& entry = index.entries[f];
-    const int64_t tile =
-        tileCubes > 0 ? (entry.cubeMin[1] + 1) / tileCubes * tilesX + (entry.cubeMin[0] + 1) / tileCubes : 0;
-    const auto [slot, added] = tileSlot.emplace(tile, facetsOfTile.size());
-    if (added) facetsOfTile.emplace_back();
-    facetsOfTile[slot->second].push_back(f);
-  }
   int64_t tallest = 0;
   double total = 0, maxOpen = 0, largestRect = 0;
   std::vector<double> openDelta(static_cast<size_t>(d.nz + 3), 0.0);
-  for (const std::vector<size_t>& facets : facetsOfTile) {
+  for (const FacetTile& tile : facetTiles(index, header, tileCubes)) {
     std::fill(openDelta.begin(), openDelta.end(), 0.0);
-    std::array<int64_t, 4> rect{d.nx, d.ny, -1, -1};
-    for (size_t f : facets) {
-      const FacetIndexEntry& entry = index.entries[f];
+    for (int64_t f : tile.facets) {
+      const FacetIndexEntry& entry = index.entries[static_cast<size_t>(f)];
       const double triangles = kTrianglesPerPairCube * static_cast<double>(entry.cubes);
       openDelta[static_cast<size_t>(entry.firstLayer())] += triangles;
       openDelta[static_cast<size_t>(entry.lastLayer() + 1)] -= triangles;
       tallest = std::max(tallest, entry.lastLayer() - entry.firstLayer() + 1);
       total += triangles;
-      rect = {std::min(rect[0], entry.cubeMin[0]), std::min(rect[1], entry.cubeMin[1]),
-              std::max(rect[2], entry.cubeMax[0] + 1), std::max(rect[3], entry.cubeMax[1] + 1)};
     }
     double open = 0;
     for (double delta : openDelta) maxOpen = std::max(maxOpen, open += delta);
-    largestRect = std::max(largestRect, double(rect[2] - rect[0] + 6) * double(rect[3] - rect[1] + 6));
+    if (tile.cubeRect) {
+      const auto& rect = *tile.cubeRect;  // plus the facets' 2-4 voxel crop margins
+      largestRect = std::max(largestRect, double(rect[2] - rect[0] + 6) * double(rect[3] - rect[1] + 6));
+    }
   }
   // Facets are buffered until their chunk ends: up to one chunk more.
   plan.openFacetBytes = static_cast<int64_t>(maxOpen * kOpenTriangleBytes * (1.0 + double(chunkLayers) / 16.0));

@@ -12,6 +12,7 @@
 #include <cstdint>
 #include <span>
 #include <functional>
+#include <optional>
 #include <utility>
 #include <vector>
 
@@ -58,6 +59,16 @@ struct FacetStageStats {
 // True for a midpoint-surface vertex id on a triple line or at a quad point
 // (the centroid of a three-label face or of a four-label tetrahedron).
 bool isTripleLineVertex(const VolumeHeader& header, uint64_t vertexId);
+
+// The sweep's tiles (FacetStageOptions::tileCubes): every facet in the xy
+// tile of its lowest cube corner, tiles in row order, each with its facets
+// (ascending) and the rectangle of their cubes; tileCubes <= 0: one tile over
+// whole slices. The memory planner uses the same tiles.
+struct FacetTile {
+  std::vector<int64_t> facets;
+  std::optional<std::array<int64_t, 4>> cubeRect;  // x0, y0, x1, y1 (ExtractOptions); none: whole slices
+};
+std::vector<FacetTile> facetTiles(const FacetIndex& index, const VolumeHeader& header, int64_t tileCubes);
 
 FacetStageStats runFacetStage(VolumeReader& volume, const FacetIndex& index, FacetStore& store,
                               const FacetStageOptions& options, ProgressSink& progress = nullProgress());
