@@ -316,12 +316,20 @@ class Report:
                     fmt_s(t["wall_seconds"]) if full else f"{r['size']}: {fmt_s(t['wall_seconds'])}",
                     t["wall_seconds"] <= 45 if full else None)
 
-    def run_failed(self, timing, target_text, paper, error=None):
-        """A run without a report.json: its exit code and message, and its target missed."""
+    def run_section(self, record, r, title, target_text, paper):
+        """The heading and stage table of a run case; its report.json, or None
+        after noting a failed run (exit code and message) and its target missed."""
+        self.section_heading(title, record)
+        report = r.get("report")
+        if report:
+            self.run_stages(report)
+            return report
+        timing, error = r["timing"], r.get("error")
         self.out(f"The run failed (exit {timing['exit_code']}, `{timing['command']}`)" +
                  (f": \"{error}\"" if error else "; see its log") + ".")
         self.out()
         self.target(6, target_text, paper, f"failed, exit {timing['exit_code']}", False)
+        return None
 
     def run_stages(self, report):
         """The stage table of one run's report.json and its block rounds."""
@@ -360,15 +368,12 @@ class Report:
                                 ("800x213x71 run: verified, at least 10x fewer triangles", "10.3x")):
                 self.targets.append((6, text, paper, "", "not measured: the `run` case is not in these results"))
             return
-        self.section_heading(f"`grainmesh run`: the whole pipeline, Voronoi {r['size']}, every 5th slice, grey "
-                             f"guide, memory_limit {r['memory_limit']}", record)
-        report = r.get("report")
-        timing = r["timing"]
+        report = self.run_section(record, r, f"`grainmesh run`: the whole pipeline, Voronoi {r['size']}, every 5th "
+                                  f"slice, grey guide, memory_limit {r['memory_limit']}",
+                                  f"{r['size']} `grainmesh run` within 3 min and 1 GiB, verified", "87 min")
         if not report:
-            self.run_failed(timing, f"{r['size']} `grainmesh run` within 3 min and 1 GiB, verified", "87 min",
-                            r.get("error"))
             return
-        self.run_stages(report)
+        timing = r["timing"]
         verify = report.get("stages", {}).get("verify", {})
         mid, out = report.get("midpoint_triangles", 0), report.get("output_triangles", 0)
         reduction = mid / max(1, out)
@@ -408,14 +413,11 @@ class Report:
         if not r:
             self.targets.append((6, text, "", "", "not measured: the `run_large` case is not in these results"))
             return
-        self.section_heading(f"`grainmesh run` at 1024x1024x256: Voronoi, {fmt_int(r['grains'])} grains, every 5th "
-                             f"slice, grey guide, memory_limit {r['memory_limit']}", record)
-        report = r.get("report")
-        timing = r["timing"]
+        report = self.run_section(record, r, f"`grainmesh run` at 1024x1024x256: Voronoi, {fmt_int(r['grains'])} "
+                                  f"grains, every 5th slice, grey guide, memory_limit {r['memory_limit']}", text, "")
         if not report:
-            self.run_failed(timing, text, "", r.get("error"))
             return
-        self.run_stages(report)
+        timing = r["timing"]
         verify = report.get("stages", {}).get("verify", {})
         mid, out = report.get("midpoint_triangles", 0), report.get("output_triangles", 0)
         self.out(f"Whole run: {fmt_s(timing['wall_seconds'])} wall, {fmt_s(timing['cpu_seconds'])} CPU, peak RSS "
