@@ -458,10 +458,10 @@ struct Range {
   bool openLo = false, openHi = false;
 };
 
-// Block j of a pass along one axis.
 // Blocks above this many loaded triangles are simplified in slab phases.
 constexpr int64_t kBlockParallelMinTriangles = 20000;
 
+// Block j of a pass along one axis.
 Range blockRange(int64_t j, int64_t blockCells, int64_t shift, int64_t cells, int64_t count) {
   Range r;
   r.lo = std::max<int64_t>(0, j * blockCells - shift);
@@ -674,7 +674,7 @@ class BlockRunner {
     const WorldBox window = owned.grown(margin_);
     std::vector<int64_t> loadedCells;
     SurfaceMesh input = load(window, loadedCells);
-    result.loadSeconds = since(start);
+    result.times.loadSeconds = since(start);
     result.loadedTriangles = static_cast<int64_t>(input.triangles.size());
     const std::vector<std::pair<std::string, std::string>> meta{{"progress", nextProgress}};
     if (input.triangles.empty()) {
@@ -729,7 +729,7 @@ class BlockRunner {
       if (!domain) {
         const auto domainStart = Clock::now();
         domain.emplace(DomainLabels::fromVolumeBox(volume_, begin, end));
-        result.domainSeconds = since(domainStart);
+        result.times.domainSeconds = since(domainStart);
       }
       SimplifyOptions simplifyOptions = options_.simplifyOptions;
       // Slab phases even for small blocks: blocks run one at a time, so a
@@ -743,10 +743,10 @@ class BlockRunner {
       SurfaceMesh mesh = input;
       const auto simplifyStart = Clock::now();
       const SimplifyResult simplified = simplifySurface(mesh, *domain, simplifyOptions);
-      result.simplifySeconds += since(simplifyStart);
-      result.serialSeconds += simplified.stats.serialSeconds;
-      result.sweepSeconds += simplified.stats.sweepSeconds;
-      result.sweepCollapses += simplified.stats.sweepCollapses;
+      result.times.simplifySeconds += since(simplifyStart);
+      result.times.serialSeconds += simplified.stats.serialSeconds;
+      result.times.sweepSeconds += simplified.stats.sweepSeconds;
+      result.times.sweepCollapses += simplified.stats.sweepCollapses;
       ++result.attempts;
       if (!contained(input, mesh, simplified.vertexMap, free, window)) {
         spdlog::debug("block {}/{}: a free vertex left the window; retrying with a smaller block", pass, block);
@@ -761,7 +761,7 @@ class BlockRunner {
       input = SurfaceMesh{};
       store_.update(loadedCells, chunks, meta);
       store_.releaseMappedPages();
-      result.storeSeconds = since(storeStart);
+      result.times.storeSeconds = since(storeStart);
       result.seconds = since(start);
       return result;
     }
@@ -885,6 +885,17 @@ class BlockRunner {
 
 }  // namespace
 
+BlockTimes& BlockTimes::operator+=(const BlockTimes& other) {
+  loadSeconds += other.loadSeconds;
+  domainSeconds += other.domainSeconds;
+  simplifySeconds += other.simplifySeconds;
+  storeSeconds += other.storeSeconds;
+  serialSeconds += other.serialSeconds;
+  sweepSeconds += other.sweepSeconds;
+  sweepCollapses += other.sweepCollapses;
+  return *this;
+}
+
 BlockPassStats runBlockPasses(VolumeReader& volume, BlockStore& store, const BlockStageOptions& options,
                               ProgressSink& progress, const std::function<void(const BlockResult&)>& blockDone) {
   const auto start = Clock::now();
@@ -920,13 +931,7 @@ BlockPassStats runBlockPasses(VolumeReader& volume, BlockStore& store, const Blo
       stats.unchangedBlocks += !result.changed;
       stats.maxLoadedTriangles = std::max(stats.maxLoadedTriangles, result.loadedTriangles);
       stats.maxDomainVoxels = std::max(stats.maxDomainVoxels, result.domainVoxels);
-      stats.loadSeconds += result.loadSeconds;
-      stats.domainSeconds += result.domainSeconds;
-      stats.simplifySeconds += result.simplifySeconds;
-      stats.storeSeconds += result.storeSeconds;
-      stats.serialSeconds += result.serialSeconds;
-      stats.sweepSeconds += result.sweepSeconds;
-      stats.sweepCollapses += result.sweepCollapses;
+      stats.times += result.times;
       progress.update(done + 1);
       if (blockDone) blockDone(result);
       if (options.checkpoint) options.checkpoint();

@@ -742,13 +742,7 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
         totals.blocksFromStore += passes.blocksFromStore;
         totals.collapses += passes.collapses;
         totals.retries += passes.retries;
-        totals.loadSeconds += passes.loadSeconds;
-        totals.domainSeconds += passes.domainSeconds;
-        totals.simplifySeconds += passes.simplifySeconds;
-        totals.storeSeconds += passes.storeSeconds;
-        totals.serialSeconds += passes.serialSeconds;
-        totals.sweepSeconds += passes.sweepSeconds;
-        totals.sweepCollapses += passes.sweepCollapses;
+        totals.times += passes.times;
         totals.unchangedBlocks += passes.unchangedBlocks;
         totals.maxLoadedTriangles = std::max(totals.maxLoadedTriangles, passes.maxLoadedTriangles);
         totals.maxDomainVoxels = std::max(totals.maxDomainVoxels, passes.maxDomainVoxels);
@@ -789,13 +783,13 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
                            {"output_triangles", totals.outputTriangles},
                            {"collapses", totals.collapses},
                            {"retries", totals.retries},
-                           {"load_seconds", totals.loadSeconds},
-                           {"domain_seconds", totals.domainSeconds},
-                           {"simplify_seconds", totals.simplifySeconds},
-                           {"store_seconds", totals.storeSeconds},
-                           {"simplify_serial_seconds", totals.serialSeconds},
-                           {"simplify_sweep_seconds", totals.sweepSeconds},
-                           {"sweep_collapses", totals.sweepCollapses},
+                           {"load_seconds", totals.times.loadSeconds},
+                           {"domain_seconds", totals.times.domainSeconds},
+                           {"simplify_seconds", totals.times.simplifySeconds},
+                           {"store_seconds", totals.times.storeSeconds},
+                           {"simplify_serial_seconds", totals.times.serialSeconds},
+                           {"simplify_sweep_seconds", totals.times.sweepSeconds},
+                           {"sweep_collapses", totals.times.sweepCollapses},
                            {"unchanged_blocks", totals.unchangedBlocks}};
       stageReport("blocks", blockSeconds, blockDetails);
       spdlog::info("blocks: {} -> {} triangles in {} round(s), {} blocks ({} retried, {} unchanged), {:.2f} s",

@@ -1340,8 +1340,7 @@ SimplifyResult simplifySurface(SurfaceMesh& surface, const DomainLabels& domain,
     keep.erase(std::unique(keep.begin(), keep.end()), keep.end());
     pending.swap(keep);
     ++stats.phases;
-    (slabCells == 0 ? stats.serialSeconds : stats.parallelSeconds) +=
-        std::chrono::duration<double>(Clock::now() - phaseStart).count();
+    if (slabCells == 0) stats.serialSeconds += std::chrono::duration<double>(Clock::now() - phaseStart).count();
   };
 
   // Slabs along the longest axis (in index cells), then across the second

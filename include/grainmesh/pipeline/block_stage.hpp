@@ -172,18 +172,23 @@ struct BlockStageOptions {
   std::function<void()> checkpoint;
 };
 
+// Where a block's time went: reading the cells, the labels, simplifying
+// (every attempt; of it, the serial phases and the final sweeps, see
+// SimplifyStats), writing the result back. Sums over blocks and rounds.
+struct BlockTimes {
+  double loadSeconds = 0, domainSeconds = 0, simplifySeconds = 0, storeSeconds = 0;
+  double serialSeconds = 0, sweepSeconds = 0;
+  int64_t sweepCollapses = 0;
+  BlockTimes& operator+=(const BlockTimes& other);
+};
+
 struct BlockResult {
   int pass = 0;
   int64_t block = 0;
   int64_t loadedTriangles = 0, freeVertices = 0, outputTriangles = 0, collapses = 0, domainVoxels = 0;
   int attempts = 0;     // simplifications run (a failed containment check retries)
   bool changed = false; // false: nothing free, or left as it was
-  // Where the time went: reading the cells, the labels, simplifying (every
-  // attempt), writing the result back.
-  double loadSeconds = 0, domainSeconds = 0, simplifySeconds = 0, storeSeconds = 0;
-  double serialSeconds = 0;  // of simplifySeconds, in serial phases (SimplifyStats)
-  double sweepSeconds = 0;   // of simplifySeconds, in the final sweeps
-  int64_t sweepCollapses = 0;
+  BlockTimes times;
   double seconds = 0;
 };
 
@@ -192,9 +197,7 @@ struct BlockPassStats {
   int64_t inputTriangles = 0, outputTriangles = 0;  // of the whole store, before and after
   int64_t collapses = 0, retries = 0, unchangedBlocks = 0;
   int64_t maxLoadedTriangles = 0, maxDomainVoxels = 0;
-  double loadSeconds = 0, domainSeconds = 0, simplifySeconds = 0, storeSeconds = 0, serialSeconds = 0;
-  double sweepSeconds = 0;
-  int64_t sweepCollapses = 0;
+  BlockTimes times;
   double seconds = 0;
 };
 

@@ -147,7 +147,7 @@ struct SimplifyStats {
   int phases = 0;
   int sweeps = 0;  // final sweeps run
   int64_t serialCollapses = 0;  // accepted in the final serial pass
-  double parallelSeconds = 0, serialSeconds = 0;  // in slab phases and in serial ones
+  double serialSeconds = 0;     // in serial phases (one core busy)
   double sweepSeconds = 0;      // in the final sweeps (their phases included above)
   int64_t sweepCollapses = 0;   // accepted in the final sweeps
   TriangleQuality quality;
