@@ -35,6 +35,7 @@ struct RunArguments {
   std::string pauseMarker;
   int pauseRank = -1;
   int64_t finalPassMaxTriangles = -1;
+  int64_t dracoPartMaxTriangles = 0;
   std::string stopAfter;
   std::string share;  // "I/N"
 };
@@ -110,6 +111,7 @@ void run(const RunArguments& arguments, GlobalOptions& global) {
   options.pauseMarker = arguments.pauseMarker;
   options.pauseRank = arguments.pauseRank;
   options.finalPassMaxTriangles = arguments.finalPassMaxTriangles;
+  options.dracoPartMaxTriangles = arguments.dracoPartMaxTriangles;
   options.stopAfter = arguments.stopAfter;
   if (!arguments.share.empty()) {
     std::tie(options.share, options.shares) = parseShare(arguments.share);
@@ -148,9 +150,12 @@ void setup(CLI::App& app, GlobalOptions& global) {
   command->add_option("--debug-final-pass-max-triangles", arguments->finalPassMaxTriangles,
                       "Testing: block path surfaces above this many triangles skip the final whole-surface pass")
       ->group("");
+  command->add_option("--debug-draco-part-triangles", arguments->dracoPartMaxTriangles,
+                      "Testing: Draco files of at most this many triangles")
+      ->group("");
   command->add_option("--stop-after", arguments->stopAfter,
-                      "Stop after this stage, its work recorded: volume or facets (--resume continues)")
-      ->check(CLI::IsMember({"volume", "facets"}));
+                      "Stop after this stage, its work recorded: volume, facets or blocks (--resume continues)")
+      ->check(CLI::IsMember({"volume", "facets", "blocks"}));
   command->add_option("--share", arguments->share,
                       "Job arrays: run share I of N of the facet units (I/N) after a --stop-after volume run, then "
                       "stop; a final --resume run glues them");

@@ -15,6 +15,7 @@
 #include <draco/metadata/geometry_metadata.h>
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <bit>
 #include <cerrno>
 #include <cmath>
@@ -24,6 +25,7 @@
 #include <limits>
 #include <map>
 #include <memory>
+#include <span>
 #include <string>
 #include <unordered_map>
 #include <vector>
@@ -43,6 +45,8 @@ constexpr int32_t kFormatVersion = 1;
 constexpr const char* kVertexCountKey = "grainmesh_vertex_count";
 constexpr const char* kTriangleCountKey = "grainmesh_triangle_count";
 constexpr const char* kWindingKey = "grainmesh_winding";
+constexpr const char* kPartKey = "grainmesh_part";    // 1-based, in files of a mesh written in parts
+constexpr const char* kPartsKey = "grainmesh_parts";
 constexpr const char* kLabelsName = "labels";
 
 using LabelPair = std::array<int32_t, 2>;
@@ -67,21 +71,6 @@ struct PositionKeyHash {
     }
     return static_cast<size_t>(h);
   }
-};
-
-struct DoubleKeyHash {
-  size_t operator()(const Vec3& p) const {
-    uint64_t h = 0x9e3779b97f4a7c15ull;
-    for (double c : p) {
-      h = (h ^ std::bit_cast<uint64_t>(c + 0.0)) * 0xff51afd7ed558ccdull;  // +0.0 folds -0 into +0
-      h ^= h >> 32;
-    }
-    return static_cast<size_t>(h);
-  }
-};
-
-struct Vec3Equal {
-  bool operator()(const Vec3& a, const Vec3& b) const { return a[0] == b[0] && a[1] == b[1] && a[2] == b[2]; }
 };
 
 void checkOptions(const DracoWriteOptions& options) {
@@ -116,17 +105,23 @@ void checkWritable(const std::filesystem::path& path, const SurfaceMesh& mesh) {
 // Distinct positions among the vertices that triangles use: what the reader
 // must find again after merging points.
 int64_t distinctUsedPositions(const SurfaceMesh& mesh) {
+  // Sorted rather than hashed: 24 bytes a vertex on large meshes.
   std::vector<bool> used(mesh.vertices.size(), false);
   for (const auto& triangle : mesh.triangles)
     for (int32_t v : triangle) used[v] = true;
-  std::unordered_map<Vec3, int, DoubleKeyHash, Vec3Equal> seen;
-  seen.reserve(mesh.vertices.size());
-  for (size_t v = 0; v < mesh.vertices.size(); ++v)
-    if (used[v]) seen.emplace(mesh.vertices[v], 0);
-  return static_cast<int64_t>(seen.size());
+  std::vector<Vec3> positions;
+  for (size_t v = 0; v < mesh.vertices.size(); ++v) {
+    if (used[v]) positions.push_back({mesh.vertices[v][0] + 0.0, mesh.vertices[v][1] + 0.0, mesh.vertices[v][2] + 0.0});
+  }
+  std::sort(positions.begin(), positions.end());
+  return std::unique(positions.begin(), positions.end()) - positions.begin();
 }
 
-std::unique_ptr<draco::Mesh> buildDracoMesh(const SurfaceMesh& mesh, int64_t expectedVertices) {
+struct PartOf {
+  int32_t part = 0, parts = 0;  // 0: a whole mesh in one file
+};
+
+std::unique_ptr<draco::Mesh> buildDracoMesh(const SurfaceMesh& mesh, int64_t expectedVertices, PartOf partOf) {
   const size_t triangleCount = mesh.triangles.size();
   // Points: the first (vertex, pair) seen per vertex sits in flat arrays, the
   // rare extra pairs (triple lines) in a map.
@@ -202,6 +197,10 @@ std::unique_ptr<draco::Mesh> buildDracoMesh(const SurfaceMesh& mesh, int64_t exp
   metadata->AddEntryInt(kVertexCountKey, static_cast<int32_t>(expectedVertices));
   metadata->AddEntryInt(kTriangleCountKey, static_cast<int32_t>(triangleCount));
   metadata->AddEntryString(kWindingKey, "right-hand normal from label0 into label1");
+  if (partOf.parts > 0) {
+    metadata->AddEntryInt(kPartKey, partOf.part);
+    metadata->AddEntryInt(kPartsKey, partOf.parts);
+  }
   draco.AddMetadata(std::move(metadata));
   auto labelMetadata = std::make_unique<draco::AttributeMetadata>();
   labelMetadata->AddEntryString("name", kLabelsName);
@@ -209,11 +208,22 @@ std::unique_ptr<draco::Mesh> buildDracoMesh(const SurfaceMesh& mesh, int64_t exp
   return result;
 }
 
-std::string encode(const std::filesystem::path& path, const draco::Mesh& mesh, const DracoWriteOptions& options) {
+// The quantisation grid of a mesh written in parts: the whole mesh's box,
+// so a vertex shared by two parts decodes to one position in both.
+struct QuantisationBox {
+  std::array<float, 3> origin{};
+  float range = 0;  // 0: Draco's own, from the file's vertices
+};
+
+std::string encode(const std::filesystem::path& path, const draco::Mesh& mesh, const DracoWriteOptions& options,
+                   const QuantisationBox& box = {}) {
   draco::Encoder encoder;
   const int speed = 10 - options.compressionLevel;
   encoder.SetSpeedOptions(speed, speed);
-  if (options.positionQuantizationBits > 0) {
+  if (options.positionQuantizationBits > 0 && box.range > 0) {
+    encoder.SetAttributeExplicitQuantization(draco::GeometryAttribute::POSITION, options.positionQuantizationBits, 3,
+                                             box.origin.data(), box.range);
+  } else if (options.positionQuantizationBits > 0) {
     encoder.SetAttributeQuantization(draco::GeometryAttribute::POSITION, options.positionQuantizationBits);
   }
   draco::EncoderBuffer buffer;
@@ -228,6 +238,7 @@ struct DecodedMesh {
   SurfaceMesh mesh;
   int32_t recordedVertices = -1;  // -1: not recorded
   int32_t recordedTriangles = -1;
+  PartOf partOf;  // as recorded; 0 of 0 for a whole mesh
 };
 
 // Decodes and merges points with identical positions. `source` names the
@@ -261,6 +272,8 @@ DecodedMesh decode(const std::string& bytes, const std::string& source) {
     }
     metadata->GetEntryInt(kVertexCountKey, &result.recordedVertices);
     metadata->GetEntryInt(kTriangleCountKey, &result.recordedTriangles);
+    metadata->GetEntryInt(kPartKey, &result.partOf.part);
+    metadata->GetEntryInt(kPartsKey, &result.partOf.parts);
   }
 
   const draco::PointAttribute* positions = draco->GetNamedAttribute(draco::GeometryAttribute::POSITION);
@@ -343,28 +356,40 @@ void checkCounts(const DecodedMesh& decoded, const std::string& source) {
   }
 }
 
-}  // namespace
 
-void writeDracoMesh(const std::filesystem::path& path, const SurfaceMesh& mesh, const DracoWriteOptions& options) {
-  checkOptions(options);
-  checkWritable(path, mesh);
+std::string quantisationName(const DracoWriteOptions& options) {
+  return options.positionQuantizationBits > 0
+             ? fmt::format("{}-bit position quantisation", options.positionQuantizationBits)
+             : std::string("rounding to float32");
+}
+
+std::string quantisationAdvice(const DracoWriteOptions& options) {
+  return options.positionQuantizationBits > 0 ? "raise the quantisation bits (or use 0 for none)"
+                                              : "vertices closer than float32 resolution cannot be stored in Draco";
+}
+
+// Encodes one file's mesh, checks (optionally) that decoding finds every
+// distinct vertex again and writes it atomically. Returns the decoded
+// positions when `decodedPositions` is set (the parts' cross-check).
+void writeOneFile(const std::filesystem::path& path, const SurfaceMesh& mesh, const DracoWriteOptions& options,
+                  PartOf partOf, const QuantisationBox& box, std::vector<std::array<float, 3>>* decodedPositions) {
   AtomicOutputPath output(path);
   const int64_t expectedVertices = distinctUsedPositions(mesh);
-  const std::string bytes = encode(path, *buildDracoMesh(mesh, expectedVertices), options);
+  const std::string bytes = encode(path, *buildDracoMesh(mesh, expectedVertices, partOf), options, box);
 
   if (options.verifyVertices) {
     const DecodedMesh check = decode(bytes, path.string() + " (encoded)");
     const auto found = static_cast<int64_t>(check.mesh.vertices.size());
     if (found != expectedVertices || check.mesh.triangles.size() != mesh.triangles.size()) {
-      const bool quantised = options.positionQuantizationBits > 0;
-      throw ConfigError(fmt::format(
-          "cannot write Draco mesh {}: {} merges {} of {} distinct vertices ({} of {} triangles left); {}",
-          path.string(),
-          quantised ? fmt::format("{}-bit position quantisation", options.positionQuantizationBits)
-                    : std::string("rounding to float32"),
-          expectedVertices - found, expectedVertices, check.mesh.triangles.size(), mesh.triangles.size(),
-          quantised ? "raise the quantisation bits (or use 0 for none)"
-                    : "vertices closer than float32 resolution cannot be stored in Draco"));
+      throw ConfigError(fmt::format("cannot write Draco mesh {}: {} merges {} of {} distinct vertices ({} of {} "
+                                    "triangles left); {}",
+                                    path.string(), quantisationName(options), expectedVertices - found,
+                                    expectedVertices, check.mesh.triangles.size(), mesh.triangles.size(),
+                                    quantisationAdvice(options)));
+    }
+    if (decodedPositions) {
+      for (const Vec3& p : check.mesh.vertices)
+        decodedPositions->push_back({static_cast<float>(p[0]), static_cast<float>(p[1]), static_cast<float>(p[2])});
     }
   }
 
@@ -379,7 +404,113 @@ void writeDracoMesh(const std::filesystem::path& path, const SurfaceMesh& mesh, 
   output.commit();
 }
 
-SurfaceMesh readDracoMesh(const std::filesystem::path& path) {
+// Triangles [first, last) of `mesh` with the vertices they use, renumbered
+// in order of first use.
+SurfaceMesh triangleRange(const SurfaceMesh& mesh, size_t first, size_t last) {
+  SurfaceMesh part;
+  std::unordered_map<int32_t, int32_t> partVertex;
+  part.triangles.reserve(last - first);
+  part.triangleLabels.assign(mesh.triangleLabels.begin() + static_cast<std::ptrdiff_t>(first),
+                             mesh.triangleLabels.begin() + static_cast<std::ptrdiff_t>(last));
+  for (size_t t = first; t < last; ++t) {
+    std::array<int32_t, 3> corners{};
+    for (int k = 0; k < 3; ++k) {
+      const int32_t v = mesh.triangles[t][k];
+      auto [it, inserted] = partVertex.emplace(v, static_cast<int32_t>(part.vertices.size()));
+      if (inserted) part.vertices.push_back(mesh.vertices[static_cast<size_t>(v)]);
+      corners[k] = it->second;
+    }
+    part.triangles.push_back(corners);
+  }
+  return part;
+}
+
+// Sorted distinct float triples (-0 folded into +0), counted.
+int64_t distinctCount(std::vector<std::array<float, 3>>& points) {
+  for (auto& p : points)
+    for (float& c : p) c += 0.0f;
+  std::sort(points.begin(), points.end());
+  return std::unique(points.begin(), points.end()) - points.begin();
+}
+
+}  // namespace
+
+int64_t dracoPartCount(int64_t triangles, const DracoWriteOptions& options) {
+  if (options.maxTrianglesPerFile <= 0 || triangles <= options.maxTrianglesPerFile) return 1;
+  return (triangles + options.maxTrianglesPerFile - 1) / options.maxTrianglesPerFile;
+}
+
+std::vector<std::filesystem::path> dracoPartPaths(const std::filesystem::path& path, int64_t parts) {
+  if (parts <= 1) return {path};
+  const std::string count = std::to_string(parts);
+  std::vector<std::filesystem::path> paths;
+  for (int64_t k = 1; k <= parts; ++k) {
+    std::filesystem::path part = path;
+    part.replace_filename(fmt::format("{}.part-{:0{}}-of-{}{}", path.stem().string(), k, count.size(), count,
+                                      path.extension().string()));
+    paths.push_back(part);
+  }
+  return paths;
+}
+
+std::vector<std::filesystem::path> writeDracoMesh(const std::filesystem::path& path, const SurfaceMesh& mesh,
+                                                  const DracoWriteOptions& options) {
+  checkOptions(options);
+  checkWritable(path, mesh);
+  const int64_t parts = dracoPartCount(static_cast<int64_t>(mesh.triangles.size()), options);
+  const std::vector<std::filesystem::path> paths = dracoPartPaths(path, parts);
+  if (parts == 1) {
+    writeOneFile(path, mesh, options, {}, {}, nullptr);
+    return paths;
+  }
+  // One quantisation grid for every part: the whole mesh's box, as Draco
+  // would compute it for one file (float32 coordinates).
+  QuantisationBox box;
+  {
+    std::array<float, 3> lo, hi;
+    lo.fill(std::numeric_limits<float>::infinity());
+    hi.fill(-std::numeric_limits<float>::infinity());
+    for (const auto& triangle : mesh.triangles)
+      for (int32_t v : triangle)
+        for (int k = 0; k < 3; ++k) {
+          const float c = static_cast<float>(mesh.vertices[static_cast<size_t>(v)][k]);
+          lo[k] = std::min(lo[k], c);
+          hi[k] = std::max(hi[k], c);
+        }
+    box.origin = lo;
+    for (int k = 0; k < 3; ++k) box.range = std::max(box.range, hi[k] - lo[k]);
+    if (box.range <= 0) box.range = 1.0f;
+  }
+  // Consecutive triangle ranges of (nearly) equal size.
+  const size_t triangles = mesh.triangles.size();
+  const size_t perPart = (triangles + static_cast<size_t>(parts) - 1) / static_cast<size_t>(parts);
+  std::vector<std::array<float, 3>> decodedPositions;
+  for (int64_t k = 0; k < parts; ++k) {
+    const size_t first = static_cast<size_t>(k) * perPart, last = std::min(triangles, first + perPart);
+    const SurfaceMesh part = triangleRange(mesh, first, last);
+    writeOneFile(paths[static_cast<size_t>(k)], part, options,
+                 {static_cast<int32_t>(k + 1), static_cast<int32_t>(parts)}, box,
+                 options.verifyVertices ? &decodedPositions : nullptr);
+  }
+  if (options.verifyVertices) {
+    // Within each part nothing merged; across parts, distinct vertices
+    // quantised onto one point would merge when the parts are read together.
+    const int64_t expected = distinctUsedPositions(mesh);
+    const int64_t found = distinctCount(decodedPositions);
+    if (found != expected) {
+      for (const auto& written : paths) std::filesystem::remove(written);
+      throw ConfigError(fmt::format("cannot write Draco mesh {} in {} parts: {} merges {} of {} distinct vertices "
+                                    "across the parts; {}",
+                                    path.string(), parts, quantisationName(options), expected - found, expected,
+                                    quantisationAdvice(options)));
+    }
+  }
+  return paths;
+}
+
+namespace {
+
+DecodedMesh readFile(const std::filesystem::path& path) {
   const std::string source = path.string();
   std::error_code ec;
   if (!std::filesystem::is_regular_file(path, ec)) throw InputError(source + ": no such file");
@@ -389,7 +520,48 @@ SurfaceMesh readDracoMesh(const std::filesystem::path& path) {
   if (in.bad()) throw InputError(source + ": read error");
   DecodedMesh decoded = decode(bytes, source);
   checkCounts(decoded, source);
-  return std::move(decoded.mesh);
+  return decoded;
+}
+
+}  // namespace
+
+SurfaceMesh readDracoMesh(const std::filesystem::path& path) { return std::move(readFile(path).mesh); }
+
+SurfaceMesh readDracoMeshParts(std::span<const std::filesystem::path> paths) {
+  if (paths.empty()) throw InputError("no Draco files to read");
+  SurfaceMesh mesh;
+  std::unordered_map<PositionKey, int32_t, PositionKeyHash> vertexAt;
+  std::vector<bool> seenPart(paths.size(), false);
+  for (const std::filesystem::path& path : paths) {
+    const std::string source = path.string();
+    DecodedMesh decoded = readFile(path);
+    const SurfaceMesh& part = decoded.mesh;
+    const PartOf& partOf = decoded.partOf;
+    if (partOf.parts == 0 && paths.size() == 1) return std::move(decoded.mesh);  // a whole mesh
+    if (partOf.parts != static_cast<int32_t>(paths.size()) || partOf.part < 1 || partOf.part > partOf.parts) {
+      throw InputError(fmt::format("{}: recorded as part {} of {}; expected one of the {} parts given", source,
+                                   partOf.part, partOf.parts, paths.size()));
+    }
+    if (seenPart[static_cast<size_t>(partOf.part - 1)]) {
+      throw InputError(fmt::format("{}: part {} of {} given twice", source, partOf.part, partOf.parts));
+    }
+    seenPart[static_cast<size_t>(partOf.part - 1)] = true;
+    std::vector<int32_t> merged(part.vertices.size());
+    for (size_t v = 0; v < part.vertices.size(); ++v) {
+      const Vec3& p = part.vertices[v];
+      const std::array<float, 3> key{static_cast<float>(p[0]), static_cast<float>(p[1]), static_cast<float>(p[2])};
+      auto [it, inserted] = vertexAt.emplace(positionKey(key), static_cast<int32_t>(mesh.vertices.size()));
+      if (inserted) mesh.vertices.push_back(p);
+      merged[v] = it->second;
+    }
+    for (size_t t = 0; t < part.triangles.size(); ++t) {
+      const auto& [a, b, c] = part.triangles[t];
+      mesh.triangles.push_back({merged[static_cast<size_t>(a)], merged[static_cast<size_t>(b)],
+                                merged[static_cast<size_t>(c)]});
+      mesh.triangleLabels.push_back(part.triangleLabels[t]);
+    }
+  }
+  return mesh;
 }
 
 }  // namespace grainmesh

@@ -5,6 +5,8 @@
 #include "grainmesh/io/dream3d_mesh.hpp"
 
 #include <fmt/format.h>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
 
 #include <algorithm>
 #include <cerrno>
@@ -18,7 +20,6 @@
 
 #include "grainmesh/errors.hpp"
 #include "io/validate.hpp"
-#include "grainmesh/mesh/topology.hpp"
 #include "grainmesh/util/atomic_file.hpp"
 #include "grainmesh/volume/volume_header.hpp"
 #include "io/hdf5_handle.hpp"
@@ -323,15 +324,50 @@ class Hdf5MeshReader {
 }  // namespace
 
 std::vector<int8_t> dream3dNodeTypes(const SurfaceMesh& mesh) {
-  std::vector<int8_t> types(mesh.vertices.size(), static_cast<int8_t>(Dream3dNodeType::kUnused));
+  // The types follow from each vertex's curve edges (mesh edges of three or
+  // more triangles, mesh/topology.hpp) alone: none -> facet, two -> triple
+  // line, any other number -> boundary vertex (quad point). Counted over a
+  // vertex -> triangles table (12 bytes a triangle) rather than
+  // analyzeTopology's facets and polylines, which cost several times that on
+  // the out-of-core pipeline's large surfaces.
+  const size_t vertexCount = mesh.vertices.size();
+  std::vector<int64_t> starBegin(vertexCount + 1, 0);
   for (const auto& triangle : mesh.triangles)
-    for (int32_t v : triangle) types[v] = static_cast<int8_t>(Dream3dNodeType::kFacet);
-  const MeshTopology topology = analyzeTopology(mesh, {.listBoundaryEdgeVertices = true});
-  for (const BoundaryEdge& edge : topology.boundaryEdges)
-    for (int32_t v : edge.vertices) types[v] = static_cast<int8_t>(Dream3dNodeType::kTripleLine);
-  for (const BoundaryVertex& vertex : topology.boundaryVertices) {
-    types[vertex.vertex] = static_cast<int8_t>(Dream3dNodeType::kQuadPoint);
+    for (int32_t v : triangle) ++starBegin[static_cast<size_t>(v) + 1];
+  for (size_t v = 0; v < vertexCount; ++v) starBegin[v + 1] += starBegin[v];
+  std::vector<int32_t> starTriangles(static_cast<size_t>(starBegin[vertexCount]));
+  {
+    std::vector<int64_t> cursor(starBegin.begin(), starBegin.end() - 1);
+    for (size_t t = 0; t < mesh.triangles.size(); ++t)
+      for (int32_t v : mesh.triangles[t]) starTriangles[static_cast<size_t>(cursor[static_cast<size_t>(v)]++)] =
+          static_cast<int32_t>(t);
   }
+  std::vector<int8_t> types(vertexCount, static_cast<int8_t>(Dream3dNodeType::kUnused));
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, vertexCount, 4096), [&](const tbb::blocked_range<size_t>& range) {
+    std::vector<int32_t> neighbours;
+    for (size_t v = range.begin(); v != range.end(); ++v) {
+      if (starBegin[v] == starBegin[v + 1]) continue;
+      neighbours.clear();
+      for (int64_t i = starBegin[v]; i < starBegin[v + 1]; ++i) {
+        for (int32_t u : mesh.triangles[static_cast<size_t>(starTriangles[static_cast<size_t>(i)])]) {
+          if (static_cast<size_t>(u) != v) neighbours.push_back(u);
+        }
+      }
+      // Each neighbour appears once per triangle on the edge to it.
+      std::sort(neighbours.begin(), neighbours.end());
+      int curveEdges = 0;
+      for (size_t i = 0; i < neighbours.size();) {
+        size_t j = i;
+        while (j < neighbours.size() && neighbours[j] == neighbours[i]) ++j;
+        curveEdges += j - i >= 3;
+        i = j;
+      }
+      const Dream3dNodeType type = curveEdges == 0   ? Dream3dNodeType::kFacet
+                                   : curveEdges == 2 ? Dream3dNodeType::kTripleLine
+                                                     : Dream3dNodeType::kQuadPoint;
+      types[v] = static_cast<int8_t>(type);
+    }
+  });
   return types;
 }
 
@@ -350,12 +386,11 @@ void writeDream3dSurfaceMesh(const std::filesystem::path& h5Path, const SurfaceM
 
   // Everything but the HDF5 calls happens outside the global lock.
   const std::vector<int8_t> nodeTypes = dream3dNodeTypes(mesh);
-  std::vector<float> vertices(mesh.vertices.size() * 3);
-  for (size_t v = 0; v < mesh.vertices.size(); ++v)
-    for (int k = 0; k < 3; ++k) vertices[3 * v + k] = static_cast<float>(mesh.vertices[v][k]);
-  std::vector<int64_t> triangles(mesh.triangles.size() * 3);
-  for (size_t t = 0; t < mesh.triangles.size(); ++t)
-    for (int k = 0; k < 3; ++k) triangles[3 * t + k] = mesh.triangles[t][k];
+  // Vertices (double -> float32) and triangles (int32 -> int64) are
+  // converted by HDF5 piece by piece while writing: no whole-mesh copies,
+  // which for the out-of-core pipeline's large surfaces would cost 36 bytes a
+  // triangle.
+  static_assert(sizeof(Vec3) == 3 * sizeof(double) && sizeof(mesh.triangles[0]) == 3 * sizeof(int32_t));
   const hsize_t nv = mesh.vertices.size(), nt = mesh.triangles.size();
 
   AtomicOutputPath h5Output(h5Path);
@@ -384,9 +419,9 @@ void writeDream3dSurfaceMesh(const std::filesystem::path& h5Path, const SurfaceM
       file.stringAttribute(geometry, "GeometryName", "TriangleGeometry");
       file.scalarAttribute(geometry, "UnitDimensionality", H5T_STD_U32LE, H5T_NATIVE_UINT32, uint32_t{2});
       file.scalarAttribute(geometry, "SpatialDimensionality", H5T_STD_U32LE, H5T_NATIVE_UINT32, uint32_t{3});
-      file.dataArray(geometry, "SharedVertexList", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, vertices.data(), nv, 3,
+      file.dataArray(geometry, "SharedVertexList", H5T_IEEE_F32LE, H5T_NATIVE_DOUBLE, mesh.vertices.data(), nv, 3,
                      "DataArray<float>");
-      file.dataArray(geometry, "SharedTriList", H5T_STD_I64LE, H5T_NATIVE_INT64, triangles.data(), nt, 3,
+      file.dataArray(geometry, "SharedTriList", H5T_STD_I64LE, H5T_NATIVE_INT32, mesh.triangles.data(), nt, 3,
                      "DataArray<int64_t>");
     }
     {

@@ -12,6 +12,7 @@
 #include <sstream>
 #include <numeric>
 #include <optional>
+#include <regex>
 #include <thread>
 
 #include "grainmesh/errors.hpp"
@@ -190,7 +191,16 @@ MemoryPlan planMemory(const VolumeHeader& header, const FacetIndex& index, int64
 
 // The block path (block_stage.hpp), for glued surfaces over the budget.
 constexpr double kFinalFraction = 0.1;          // final / midpoint triangles (measured 0.035-0.05)
-constexpr int64_t kOutputTriangleBytes = 160;   // final mesh, id map, writers' buffers
+// The outputs (step 6) hold the final mesh (about 31 bytes a triangle with
+// its vertices) and, while assembling it from the blocks, its id map; the
+// writers add little beyond it (Draco in parts, see kDracoTriangleBytes).
+// Planned with a final fraction nearer the measured one than kFinalFraction.
+constexpr double kOutputFinalFraction = 0.07;
+constexpr int64_t kOutputTriangleBytes = 60;
+// Draco's encoder, per triangle of one file (measured 165 on 1.95 M
+// triangles); files of fewer triangles bound it (draco_mesh.hpp).
+constexpr int64_t kDracoTriangleBytes = 180;
+constexpr int64_t kMinDracoPartTriangles = 100000;
 constexpr int64_t kVerifyTriangleBytes = 250;   // verifier's grid and checks
 constexpr int64_t kBufferedTriangleBytes = 110; // building the block store
 // Block rounds (run.cpp step 5): another round only while the last one
@@ -219,8 +229,24 @@ BlockPathPlan planBlockPath(const VolumeHeader& header, const FacetIndex& index,
   path.facetStageBytes = kBaseBytes + plan.windowBytes + plan.openFacetBytes;
   path.smallestBlockBytes =
       kBaseBytes + blockMemoryBytes(static_cast<int64_t>(density * double(voxels)), voxels);
-  path.outputBytes = kBaseBytes + static_cast<int64_t>(midpoint * kFinalFraction) * kOutputTriangleBytes;
+  path.outputBytes = kBaseBytes + static_cast<int64_t>(midpoint * kOutputFinalFraction) * kOutputTriangleBytes;
   return path;
+}
+
+int64_t surfaceMeshBytes(const SurfaceMesh& mesh) {
+  return static_cast<int64_t>(mesh.vertices.capacity() * sizeof(Vec3) + mesh.vertexIds.capacity() * sizeof(uint64_t) +
+                              mesh.triangles.capacity() * sizeof(mesh.triangles[0]) +
+                              mesh.triangleLabels.capacity() * sizeof(mesh.triangleLabels[0]));
+}
+
+// STEM.drc and STEM.part-K-of-N.drc in `folder` (dracoPartPaths).
+void removeDracoOutputs(const fs::path& folder, const std::string& stem) {
+  std::error_code error;
+  fs::remove(folder / (stem + ".drc"), error);
+  const std::regex part(stem + R"(\.part-[0-9]+-of-[0-9]+\.drc)");
+  for (const auto& entry : fs::directory_iterator(folder, error)) {
+    if (std::regex_match(entry.path().filename().string(), part)) fs::remove(entry.path(), error);
+  }
 }
 
 }  // namespace
@@ -256,8 +282,9 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
     throw ConfigError("--share is for the tasks of a job array, each one process; under MPI the ranks share the "
                       "work by themselves");
   }
-  if (!options.stopAfter.empty() && options.stopAfter != "volume" && options.stopAfter != "facets") {
-    throw ConfigError(fmt::format("--stop-after {}: expected volume or facets", options.stopAfter));
+  if (!options.stopAfter.empty() && options.stopAfter != "volume" && options.stopAfter != "facets" &&
+      options.stopAfter != "blocks") {
+    throw ConfigError(fmt::format("--stop-after {}: expected volume, facets or blocks", options.stopAfter));
   }
   std::error_code error;
   const std::string fingerprint = configFingerprint(config);
@@ -437,6 +464,9 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
           formatBytes(memoryLimit), formatBytes(path.totalBytes()), formatBytes(path.facetStageBytes),
           formatBytes(path.smallestBlockBytes), formatBytes(path.outputBytes)));
     }
+  } else if (options.stopAfter == "blocks") {
+    throw ConfigError("--stop-after blocks: this run has no block passes (its glued surface fits the memory budget and "
+                      "is simplified whole, or simplification is off); stop after volume or facets instead");
   } else if (plan.totalBytes() > memoryLimit) {
     throw ResourceError(fmt::format(
         "resources.memory_limit = {} cannot work for this volume: the run needs about {} (facet window {}, open "
@@ -795,6 +825,12 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
       spdlog::info("blocks: {} -> {} triangles in {} round(s), {} blocks ({} retried, {} unchanged), {:.2f} s",
                    glueTriangles, totals.outputTriangles, rounds.size(), totals.blocks, totals.retries,
                    totals.unchangedBlocks, blockSeconds);
+      if (options.stopAfter == "blocks") {
+        result.complete = false;
+        result.stoppedAfter = "blocks";
+        result.seconds = since(start);
+        return result;
+      }
       surface = assembleBlockSurface(blocks);
       if (config.getBool("output.glued_ply")) {
         spdlog::warn("output.glued_ply: not written, the glued surface is never whole in memory on the block path");
@@ -814,7 +850,7 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
         report["stages"]["simplify"] = {{"after", "blocks"}, {"skipped", reason}};
       }
     }
-    surface.vertexIds.clear();
+    std::vector<uint64_t>().swap(surface.vertexIds);
     result.outputTriangles = static_cast<int64_t>(surface.triangles.size());
 
     // 6. Outputs, each written atomically.
@@ -830,8 +866,18 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
       recordOutput(out / "surface.ply");
     }
     if (config.getBool("output.draco")) {
-      writeDracoMesh(out / "surface.drc", surface, DracoWriteOptions{});
-      recordOutput(out / "surface.drc");
+      // One file when the encoder fits the budget beside the mesh, else
+      // parts of as many triangles as fit (docs/formats.md).
+      DracoWriteOptions dracoOptions;
+      const auto triangles = static_cast<int64_t>(surface.triangles.size());
+      const int64_t room = memoryLimit - kBaseBytes - surfaceMeshBytes(surface);
+      if (options.dracoPartMaxTriangles > 0) {
+        dracoOptions.maxTrianglesPerFile = options.dracoPartMaxTriangles;
+      } else if (triangles * kDracoTriangleBytes > room) {
+        dracoOptions.maxTrianglesPerFile = std::max(kMinDracoPartTriangles, room / kDracoTriangleBytes);
+      }
+      removeDracoOutputs(out, "surface");  // a previous run's file or parts
+      for (const fs::path& path : writeDracoMesh(out / "surface.drc", surface, dracoOptions)) recordOutput(path);
     }
     if (config.getBool("output.dream3d")) {
       writeDream3dSurfaceMesh(out / "surface.dream3d", surface, Dream3dMeshWriteOptions{});

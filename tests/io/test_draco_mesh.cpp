@@ -248,5 +248,54 @@ TEST(DracoMesh, EmptyAndDegenerateMeshesAreRefused) {
   EXPECT_TRUE(folderHasOnly(dir.path(), {}));
 }
 
+TEST(DracoMesh, LargeMeshIsWrittenInPartsThatJoinAgain) {
+  ScratchDir dir;
+  const SurfaceMesh mesh = sphereBoxesSurface(16);
+  const auto triangles = static_cast<int64_t>(mesh.triangles.size());
+  const DracoWriteOptions options{.positionQuantizationBits = 16, .maxTrianglesPerFile = triangles / 3 + 1};
+  ASSERT_EQ(dracoPartCount(triangles, options), 3);
+  const auto paths = writeDracoMesh(dir / "s.drc", mesh, options);
+  ASSERT_EQ(paths.size(), 3u);
+  EXPECT_EQ(paths, dracoPartPaths(dir / "s.drc", 3));
+  EXPECT_TRUE(folderHasOnly(dir.path(), {"s.part-1-of-3.drc", "s.part-2-of-3.drc", "s.part-3-of-3.drc"}));
+  int64_t partTriangles = 0;
+  for (const auto& path : paths) {
+    const SurfaceMesh part = readDracoMesh(path);
+    EXPECT_LE(static_cast<int64_t>(part.triangles.size()), options.maxTrianglesPerFile);
+    EXPECT_LT(part.vertices.size(), mesh.vertices.size());
+    partTriangles += static_cast<int64_t>(part.triangles.size());
+  }
+  EXPECT_EQ(partTriangles, triangles);
+  // One quantisation grid for all parts: the vertices on part borders decode
+  // to one position in each part and join again, so the joined mesh has the
+  // original's vertices, triangles, labels and structure.
+  const std::vector<std::filesystem::path> reversed(paths.rbegin(), paths.rend());
+  const SurfaceMesh back = readDracoMeshParts(reversed);
+  EXPECT_EQ(back.vertices.size(), mesh.vertices.size());
+  EXPECT_EQ(triangleKeys(back), triangleKeys(mesh));
+  EXPECT_TRUE(analyzeTopology(back).checks.propertyHolds());
+  if (std::system("command -v draco_decoder > /dev/null 2>&1") == 0) {
+    for (const auto& path : paths) {
+      const std::string command =
+          "draco_decoder -i '" + path.string() + "' -o '" + (dir / "p.ply").string() + "' > /dev/null 2>&1";
+      EXPECT_EQ(std::system(command.c_str()), 0) << path;
+    }
+  }
+}
+
+TEST(DracoMesh, PartsMustAllBeGivenOnce) {
+  ScratchDir dir;
+  const SurfaceMesh mesh = sphereBoxesSurface(12);
+  const auto paths =
+      writeDracoMesh(dir / "s.drc", mesh, {.maxTrianglesPerFile = static_cast<int64_t>(mesh.triangles.size()) / 2});
+  ASSERT_GE(paths.size(), 2u);
+  const std::vector<std::filesystem::path> missing(paths.begin(), paths.end() - 1);
+  EXPECT_THROW(readDracoMeshParts(missing), InputError);
+  std::vector<std::filesystem::path> twice = paths;
+  twice.back() = paths.front();
+  EXPECT_THROW(readDracoMeshParts(twice), InputError);
+  EXPECT_EQ(readDracoMeshParts(paths).triangles.size(), mesh.triangles.size());
+}
+
 }  // namespace
 }  // namespace grainmesh

@@ -16,6 +16,7 @@
 
 #include "grainmesh/errors.hpp"
 #include "grainmesh/extract/facet_index.hpp"
+#include "grainmesh/io/draco_mesh.hpp"
 #include "grainmesh/io/memory_volume.hpp"
 #include "grainmesh/io/ply_mesh.hpp"
 #include "grainmesh/pipeline/facet_stage.hpp"
@@ -294,6 +295,45 @@ TEST_F(RunBlocks, KillNineInTheBlockStageThenResumeGivesIdenticalOutputs) {
   for (const char* file : {"surface.ply", "surface.drc"}) {
     EXPECT_EQ(readBytes(scratch / "crashed" / file), readBytes(scratch / "reference" / file)) << file;
   }
+}
+
+// `--stop-after blocks` then `--resume`: the outputs of one whole run, with
+// Draco in parts (forced small) that join to the PLY's triangles.
+TEST_F(RunBlocks, StopAfterBlocksThenResumeWritesTheOutputsWithDracoInParts) {
+  const std::string parts = " --debug-draco-part-triangles 400";
+  ASSERT_EQ(runCli("-q run " + config("reference", "block_voxels = 8\n").string() + parts).exitCode, 0);
+  const fs::path split = config("split", "block_voxels = 8\n");
+  const auto stopped = runCli("run " + split.string() + " --stop-after blocks" + parts);
+  ASSERT_EQ(stopped.exitCode, 0) << stopped.output;
+  EXPECT_NE(stopped.output.find("stopped after blocks"), std::string::npos) << stopped.output;
+  EXPECT_FALSE(fs::exists(scratch / "split" / "surface.ply"));
+  const auto resumed = runCli("run " + split.string() + " --resume" + parts);
+  ASSERT_EQ(resumed.exitCode, 0) << resumed.output;
+  const nlohmann::json report = readJson(scratch / "split" / "report.json");
+  const int64_t triangles = report["output_triangles"];
+  const int64_t expectedParts = (triangles + 399) / 400;
+  ASSERT_GE(expectedParts, 2);
+  const auto paths = dracoPartPaths(scratch / "split" / "surface.drc", expectedParts);
+  EXPECT_FALSE(fs::exists(scratch / "split" / "surface.drc"));
+  for (const fs::path& path : paths) {
+    EXPECT_TRUE(report["stages"]["outputs"]["files"].contains(path.filename().string())) << path;
+    EXPECT_EQ(readBytes(path), readBytes(scratch / "reference" / path.filename())) << path;
+  }
+  EXPECT_EQ(readBytes(scratch / "split" / "surface.ply"), readBytes(scratch / "reference" / "surface.ply"));
+  const SurfaceMesh ply = readPlyMesh(scratch / "split" / "surface.ply");
+  const SurfaceMesh draco = readDracoMeshParts(paths);
+  EXPECT_EQ(draco.vertices.size(), ply.vertices.size());
+  std::multiset<std::array<int32_t, 2>> plyLabels(ply.triangleLabels.begin(), ply.triangleLabels.end());
+  std::multiset<std::array<int32_t, 2>> dracoLabels(draco.triangleLabels.begin(), draco.triangleLabels.end());
+  EXPECT_EQ(plyLabels, dracoLabels);
+  // A run without the flag replaces the parts by one file.
+  ASSERT_EQ(runCli("-q run " + split.string() + " --resume").exitCode, 0);
+  EXPECT_TRUE(fs::exists(scratch / "split" / "surface.drc"));
+  for (const fs::path& path : paths) EXPECT_FALSE(fs::exists(path)) << path;
+  // Only the block path has block passes to stop after.
+  const auto memory = runCli("run " + config("memory").string() + " --stop-after blocks");
+  EXPECT_NE(memory.exitCode, 0);
+  EXPECT_NE(memory.output.find("block"), std::string::npos) << memory.output;
 }
 
 // While the block result is too large for the final whole-surface pass (here

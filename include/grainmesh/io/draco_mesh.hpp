@@ -10,7 +10,10 @@
 // per pair (and Draco splits non-manifold vertices further); the reader merges
 // points with identical decoded positions again, so the result has shared
 // vertices like the PLY output. Vertex and triangle order are not kept.
+#include <cstdint>
 #include <filesystem>
+#include <span>
+#include <vector>
 
 #include "grainmesh/mesh/surface_mesh.hpp"
 
@@ -28,15 +31,29 @@ struct DracoWriteOptions {
   // Decode the encoded bytes before writing and check that no two distinct
   // vertices were quantised onto one point (a ConfigError: raise the bits).
   bool verifyVertices = true;
+  // A mesh with more triangles is written as several files of nearly equal
+  // triangle ranges, at most this many each (0: always one file), which bounds
+  // the encoder's memory (about 160 bytes a triangle). The parts share one
+  // quantisation grid (the whole mesh's box), so a vertex on two parts decodes
+  // to one position in both and readDracoMeshParts joins them again.
+  int64_t maxTrianglesPerFile = 0;
 };
 
-// Writes atomically. Vertices with identical positions are stored once and
+// Files for a mesh of `triangles`: 1, or ceil(triangles / maxTrianglesPerFile).
+int64_t dracoPartCount(int64_t triangles, const DracoWriteOptions& options);
+// `path` itself for one part; else STEM.part-K-of-N.EXT, K from 1 (zero-padded
+// to N's width), beside it.
+std::vector<std::filesystem::path> dracoPartPaths(const std::filesystem::path& path, int64_t parts);
+
+// Writes atomically (each part), returning the files written
+// (dracoPartPaths). Each part records "grainmesh_part" K and
+// "grainmesh_parts" N in its metadata. Vertices with identical positions are stored once and
 // unreferenced vertices are dropped. Throws Error for an inconsistent mesh
 // (index out of range, label0 >= label1, non-finite coordinate), ConfigError
 // for bad options or a quantisation that merges vertices, ResourceError when
 // the file cannot be written.
-void writeDracoMesh(const std::filesystem::path& path, const SurfaceMesh& mesh,
-                    const DracoWriteOptions& options = {});
+std::vector<std::filesystem::path> writeDracoMesh(const std::filesystem::path& path, const SurfaceMesh& mesh,
+                                                  const DracoWriteOptions& options = {});
 
 // Reads a Draco mesh with a "labels" attribute (as written above). Throws
 // InputError naming the file for anything undecodable, a missing or malformed
@@ -44,5 +61,10 @@ void writeDracoMesh(const std::filesystem::path& path, const SurfaceMesh& mesh,
 // label1, or a vertex count that differs from the one the writer recorded.
 // The result has no vertexIds.
 SurfaceMesh readDracoMesh(const std::filesystem::path& path);
+// Reads the N parts of one mesh (any order) and merges vertices with identical
+// positions across them; a single path may also be a whole mesh. Throws InputError as
+// readDracoMesh, and for a file that is not one of N parts or a part given
+// twice.
+SurfaceMesh readDracoMeshParts(std::span<const std::filesystem::path> paths);
 
 }  // namespace grainmesh

@@ -37,9 +37,12 @@ struct RunOptions {
   // Tests of the block rounds: a surface of more triangles than this counts
   // as too large for the final whole-surface pass (negative: the budget decides).
   int64_t finalPassMaxTriangles = -1;
+  // Tests of the Draco parts: files of at most this many triangles (0: as
+  // the budget allows).
+  int64_t dracoPartMaxTriangles = 0;
 
-  // Stop after this stage with its work recorded ("volume" or "facets";
-  // empty: run to the end). A later run with resume continues.
+  // Stop after this stage with its work recorded ("volume", "facets" or,
+  // on the block path, "blocks"; empty: run to the end). A later run with resume continues.
   std::string stopAfter;
   // Job arrays (issue 8): run only share `share` of `shares` of the facet
   // units (the volume stage must be done), write them into the work folder
