@@ -92,13 +92,12 @@ void run(const ExtractArguments& arguments, const GlobalOptions& global) {
                 stats.tetrahedra[4], stats.edgeVertices, stats.faceVertices, stats.tetVertices);
 
   const auto topologyStart = std::chrono::steady_clock::now();
-  const MeshTopology topology = analyzeTopology(extracted.mesh, {.listBoundaryEdgeVertices = false});
+  const MeshTopology topology = analyzeTopology(extracted.mesh, {.listBoundaryElements = false});
   const TopologyChecks& checks = topology.checks;
   spdlog::debug("topology: {}, peak memory {}", cpuStep(), formatBytes(peakResidentBytes()));
-  int64_t loops = 0;
-  for (const auto& edge : topology.boundaryEdges) loops += edge.closed ? 1 : 0;
   spdlog::info("{} facets, {} boundary edges ({} closed loops), {} boundary vertices ({:.2f} s)",
-               topology.facets.size(), topology.boundaryEdges.size(), loops, topology.boundaryVertices.size(),
+               topology.facets.size(), topology.boundaryEdgeCount, topology.closedBoundaryEdgeCount,
+               topology.boundaryVertexCount,
                secondsSince(topologyStart));
   if (checks.propertyHolds()) {
     spdlog::info("three facets at every boundary edge, four boundary edges at every boundary vertex");
@@ -135,8 +134,8 @@ void run(const ExtractArguments& arguments, const GlobalOptions& global) {
         {"extract_seconds", stats.seconds},
         {"triangles_per_second", stats.seconds > 0 ? static_cast<double>(stats.triangles) / stats.seconds : 0.0},
         {"facets", topology.facets.size()},
-        {"boundary_edges", topology.boundaryEdges.size()},
-        {"boundary_vertices", topology.boundaryVertices.size()},
+        {"boundary_edges", topology.boundaryEdgeCount},
+        {"boundary_vertices", topology.boundaryVertexCount},
         {"topology_property_holds", checks.propertyHolds()},
         {"total_seconds", secondsSince(start)},
         {"peak_memory_bytes", peakResidentBytes()}};

@@ -372,13 +372,16 @@ MeshTopology analyzeTopology(const SurfaceMesh& mesh, const TopologyOptions& opt
     }
   }
   auto degree = [&](size_t c) { return edgeOffsets[c + 1] - edgeOffsets[c]; };
+  const bool list = options.listBoundaryElements;
   std::vector<int32_t> boundaryVertexOf(curveVertices.size(), -1);
   for (size_t c = 0; c < curveVertices.size(); ++c) {
     if (degree(c) != 2) {
-      boundaryVertexOf[c] = static_cast<int32_t>(topology.boundaryVertices.size());
-      BoundaryVertex vertex;
-      vertex.vertex = curveVertices[c];
-      topology.boundaryVertices.push_back(vertex);
+      boundaryVertexOf[c] = static_cast<int32_t>(topology.boundaryVertexCount++);
+      if (list) {
+        BoundaryVertex vertex;
+        vertex.vertex = curveVertices[c];
+        topology.boundaryVertices.push_back(vertex);
+      }
       if (degree(c) != 4) ++topology.checks.boundaryVerticesNotFourEdges;
     }
   }
@@ -388,32 +391,36 @@ MeshTopology analyzeTopology(const SurfaceMesh& mesh, const TopologyOptions& opt
   std::vector<char> visited(curveEdges.size(), 0);
   auto walk = [&](size_t start, int32_t firstEdge) {
     BoundaryEdge polyline;
-    const auto id = static_cast<int32_t>(topology.boundaryEdges.size());
+    const auto id = static_cast<int32_t>(topology.boundaryEdgeCount++);
     const EdgeFacets firstFacets = edgeFacets[static_cast<size_t>(firstEdge)];
-    std::vector<int32_t> facets = facetList(static_cast<size_t>(firstEdge));
+    const std::vector<int32_t> firstList = facetList(static_cast<size_t>(firstEdge));
+    std::vector<int32_t> facets = firstList;  // the union along the polyline
     bool varying = false;
     size_t current = start;
     int32_t edge = firstEdge;
-    polyline.vertices.push_back(curveVertices[start]);
+    if (list) polyline.vertices.push_back(curveVertices[start]);
     for (;;) {
       visited[static_cast<size_t>(edge)] = 1;
       if (!(edgeFacets[static_cast<size_t>(edge)] == firstFacets)) {
         const auto more = facetList(static_cast<size_t>(edge));
-        if (more != facets) {
-          varying = true;
+        if (more != firstList) varying = true;
+        if (list && more != facets) {
           facets.insert(facets.end(), more.begin(), more.end());
           facets = unionSorted(std::move(facets));
         }
       }
       const auto& ends = edgeEnds[static_cast<size_t>(edge)];
       current = ends[0] == current ? ends[1] : ends[0];
-      if (options.listBoundaryEdgeVertices) polyline.vertices.push_back(curveVertices[current]);
+      if (list && options.listBoundaryEdgeVertices) polyline.vertices.push_back(curveVertices[current]);
       if (boundaryVertexOf[current] >= 0 || current == start) break;
       // A vertex of degree two: continue on its other curve edge.
       const int32_t e0 = vertexEdges[static_cast<size_t>(edgeOffsets[current])];
       const int32_t e1 = vertexEdges[static_cast<size_t>(edgeOffsets[current] + 1)];
       edge = e0 == edge ? e1 : e0;
     }
+    if (boundaryVertexOf[start] < 0) ++topology.closedBoundaryEdgeCount;
+    if (varying) ++topology.checks.boundaryEdgesWithVaryingFacets;
+    if (!list) return;
     if (!options.listBoundaryEdgeVertices) polyline.vertices.push_back(curveVertices[current]);
     polyline.closed = boundaryVertexOf[start] < 0;
     if (!polyline.closed) {
@@ -429,7 +436,6 @@ MeshTopology analyzeTopology(const SurfaceMesh& mesh, const TopologyOptions& opt
     }
     polyline.labels = unionSorted(std::move(regions));
     polyline.facets = std::move(facets);
-    if (varying) ++topology.checks.boundaryEdgesWithVaryingFacets;
     topology.boundaryEdges.push_back(std::move(polyline));
   };
   for (size_t c = 0; c < curveVertices.size(); ++c) {

@@ -98,47 +98,54 @@ VerifyReport verifyMesh(VolumeReader& volume, const SurfaceMesh& mesh, const Ver
   report.vertices = static_cast<int64_t>(mesh.vertices.size());
   report.triangles = static_cast<int64_t>(mesh.triangles.size());
 
+  // The grid and the vertex stars are freed before the topology analysis,
+  // so the peak is the larger of the two phases, not their sum (beside the
+  // mesh: 110 -> 74 bytes a triangle on a 1.95 M-triangle surface).
   auto phase = Clock::now();
-  const TriangleGrid grid = TriangleGrid::build(mesh, gridOptions(volume.header(), mesh, options));
-  report.timings.grid = secondsSince(phase);
-
-  SeparationOptions separationOptions = options.separation;
-  separationOptions.maxListedViolations = options.maxListed;
-  double cpu = cpuSeconds();
-  report.separation = checkSeparation(volume, mesh, grid, separationOptions, progress);
-  report.timings.separation = report.separation.seconds;
-  report.timings.separationCpu = cpuSeconds() - cpu;
-
-  phase = Clock::now();
-  cpu = cpuSeconds();
+  double cpu = 0;
   {
-    // checkMesh, part by part with timings.
-    const MeshCheckOptions meshOptions{.maxListed = options.maxListed};
-    auto part = Clock::now();
-    checkTriangles(mesh, meshOptions, report.mesh);
-    report.timings.triangleChecks = secondsSince(part);
-    part = Clock::now();
-    const VertexStars stars = VertexStars::build(mesh);
-    report.timings.vertexStars = secondsSince(part);
-    part = Clock::now();
-    report.mesh.edges = checkEdges(mesh, stars, meshOptions);
-    report.timings.edgeChecks = secondsSince(part);
-    part = Clock::now();
-    report.mesh.intersections = checkSelfIntersections(mesh, grid, stars, meshOptions);
-    report.timings.intersections = secondsSince(part);
-    part = Clock::now();
-    report.mesh.quality = measureQuality(mesh);
-    report.timings.quality = secondsSince(part);
+    const TriangleGrid grid = TriangleGrid::build(mesh, gridOptions(volume.header(), mesh, options));
+    report.timings.grid = secondsSince(phase);
+
+    SeparationOptions separationOptions = options.separation;
+    separationOptions.maxListedViolations = options.maxListed;
+    cpu = cpuSeconds();
+    report.separation = checkSeparation(volume, mesh, grid, separationOptions, progress);
+    report.timings.separation = report.separation.seconds;
+    report.timings.separationCpu = cpuSeconds() - cpu;
+
+    phase = Clock::now();
+    cpu = cpuSeconds();
+    {
+      // checkMesh, part by part with timings.
+      const MeshCheckOptions meshOptions{.maxListed = options.maxListed};
+      auto part = Clock::now();
+      checkTriangles(mesh, meshOptions, report.mesh);
+      report.timings.triangleChecks = secondsSince(part);
+      part = Clock::now();
+      const VertexStars stars = VertexStars::build(mesh);
+      report.timings.vertexStars = secondsSince(part);
+      part = Clock::now();
+      report.mesh.edges = checkEdges(mesh, stars, meshOptions);
+      report.timings.edgeChecks = secondsSince(part);
+      part = Clock::now();
+      report.mesh.intersections = checkSelfIntersections(mesh, grid, stars, meshOptions);
+      report.timings.intersections = secondsSince(part);
+      part = Clock::now();
+      report.mesh.quality = measureQuality(mesh);
+      report.timings.quality = secondsSince(part);
+    }
+    report.timings.meshChecks = secondsSince(phase);
+    report.timings.meshChecksCpu = cpuSeconds() - cpu;
+
   }
-  report.timings.meshChecks = secondsSince(phase);
-  report.timings.meshChecksCpu = cpuSeconds() - cpu;
 
   phase = Clock::now();
-  const MeshTopology topology = analyzeTopology(mesh, {.listBoundaryEdgeVertices = false});
+  const MeshTopology topology = analyzeTopology(mesh, {.listBoundaryElements = false});
   report.facets = static_cast<int64_t>(topology.facets.size());
-  report.boundaryEdges = static_cast<int64_t>(topology.boundaryEdges.size());
-  for (const BoundaryEdge& edge : topology.boundaryEdges) report.closedBoundaryEdges += edge.closed ? 1 : 0;
-  report.boundaryVertices = static_cast<int64_t>(topology.boundaryVertices.size());
+  report.boundaryEdges = topology.boundaryEdgeCount;
+  report.closedBoundaryEdges = topology.closedBoundaryEdgeCount;
+  report.boundaryVertices = topology.boundaryVertexCount;
   report.topology = topology.checks;
   report.timings.topology = secondsSince(phase);
 

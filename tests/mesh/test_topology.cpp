@@ -2,6 +2,13 @@
 
 #include <gtest/gtest.h>
 
+#include <tuple>
+
+#include "grainmesh/extract/midpoint_surface.hpp"
+#include "grainmesh/io/memory_volume.hpp"
+#include "grainmesh/volume/synth.hpp"
+#include "test_support.hpp"
+
 namespace grainmesh {
 namespace {
 
@@ -104,6 +111,49 @@ TEST(MeshTopology, EmptyMesh) {
   const MeshTopology topology = analyzeTopology(SurfaceMesh{});
   EXPECT_TRUE(topology.facets.empty());
   EXPECT_TRUE(topology.checks.propertyHolds());
+}
+
+// Counts only (the verifier's mode) agrees with the lists on every count and
+// check.
+void expectCountsOnlyMatchesLists(const SurfaceMesh& mesh) {
+  const MeshTopology listed = analyzeTopology(mesh);
+  const MeshTopology counted = analyzeTopology(mesh, {.listBoundaryElements = false});
+  EXPECT_TRUE(counted.boundaryEdges.empty());
+  EXPECT_TRUE(counted.boundaryVertices.empty());
+  EXPECT_EQ(counted.facets.size(), listed.facets.size());
+  EXPECT_EQ(counted.triangleFacet, listed.triangleFacet);
+  EXPECT_EQ(counted.boundaryEdgeCount, static_cast<int64_t>(listed.boundaryEdges.size()));
+  EXPECT_EQ(listed.boundaryEdgeCount, counted.boundaryEdgeCount);
+  EXPECT_EQ(counted.boundaryVertexCount, static_cast<int64_t>(listed.boundaryVertices.size()));
+  EXPECT_EQ(listed.boundaryVertexCount, counted.boundaryVertexCount);
+  int64_t closed = 0;
+  for (const BoundaryEdge& edge : listed.boundaryEdges) closed += edge.closed ? 1 : 0;
+  EXPECT_EQ(counted.closedBoundaryEdgeCount, closed);
+  EXPECT_EQ(listed.closedBoundaryEdgeCount, closed);
+  const TopologyChecks& a = listed.checks;
+  const TopologyChecks& b = counted.checks;
+  EXPECT_EQ(std::tie(a.manifoldEdges, a.curveEdges, a.openEdges, a.foldEdges, a.misorientedEdges,
+                     a.curveEdgesNotThreeFacets, a.boundaryEdgesWithVaryingFacets, a.boundaryVerticesNotFourEdges),
+            std::tie(b.manifoldEdges, b.curveEdges, b.openEdges, b.foldEdges, b.misorientedEdges,
+                     b.curveEdgesNotThreeFacets, b.boundaryEdgesWithVaryingFacets, b.boundaryVerticesNotFourEdges));
+}
+
+TEST(MeshTopology, CountsOnlyAgreeWithTheLists) {
+  MemoryVolume voronoi = testing::synthVolume(SynthShape::kVoronoi, {20, 18, 12});
+  const SurfaceMesh surface = extractMidpointSurface(voronoi).mesh;
+  const MeshTopology topology = analyzeTopology(surface);
+  ASSERT_GT(topology.boundaryEdges.size(), 20u);
+  ASSERT_GT(topology.boundaryVertices.size(), 10u);
+  expectCountsOnlyMatchesLists(surface);
+  // Irregular structure: four sheets on one edge, and a closed shell.
+  SurfaceMesh sheets;
+  sheets.vertices = {{0, 0, 0}, {0, 0, 1}, {1, 0, 0}, {0, 1, 0}, {-1, 0, 0}, {0, -1, 0}};
+  sheets.triangles = {{0, 1, 2}, {0, 1, 3}, {0, 1, 4}, {0, 1, 5}};
+  sheets.triangleLabels = {{0, 1}, {1, 2}, {2, 3}, {0, 3}};
+  expectCountsOnlyMatchesLists(sheets);
+  SurfaceMesh shell;
+  addTetrahedronShell(shell, {0, 0, 0}, {-1, 1});
+  expectCountsOnlyMatchesLists(shell);
 }
 
 }  // namespace

@@ -65,6 +65,10 @@ struct TopologyOptions {
   // Also list the polylines' vertices (the counts and facet sets are always
   // computed); off saves memory on huge meshes.
   bool listBoundaryEdgeVertices = true;
+  // Build the boundaryEdges and boundaryVertices lists; off: their counts
+  // (and every check) only, which saves most of the memory on surfaces with
+  // millions of boundary edges (the verifier, `extract`).
+  bool listBoundaryElements = true;
 };
 
 struct MeshTopology {
@@ -72,6 +76,8 @@ struct MeshTopology {
   std::vector<Facet> facets;
   std::vector<BoundaryEdge> boundaryEdges;
   std::vector<BoundaryVertex> boundaryVertices;
+  // Always set, listed or not.
+  int64_t boundaryEdgeCount = 0, closedBoundaryEdgeCount = 0, boundaryVertexCount = 0;
   TopologyChecks checks;
 };
 
