@@ -201,7 +201,6 @@ constexpr int64_t kOutputTriangleBytes = 60;
 // triangles); files of fewer triangles bound it (draco_mesh.hpp).
 constexpr int64_t kDracoTriangleBytes = 180;
 constexpr int64_t kMinDracoPartTriangles = 100000;
-constexpr int64_t kVerifyTriangleBytes = 250;   // verifier's grid and checks
 constexpr int64_t kBufferedTriangleBytes = 110; // building the block store
 // Block rounds (run.cpp step 5): another round only while the last one
 // removed at least this fraction of its input, and at most this many.
@@ -895,8 +894,8 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
     stageReport("outputs", since(outputStart), {{"files", outputs}});
 
     // 7. Verification.
-    const int64_t verifyBytes =
-        kBaseBytes + static_cast<int64_t>(surface.triangles.size()) * kVerifyTriangleBytes + plan.windowBytes;
+    const int64_t verifyBytes = kBaseBytes + surfaceMeshBytes(surface) +
+                                verifyWorkingBytes(header, static_cast<int64_t>(surface.triangles.size()));
     const bool verifyFits = verifyBytes <= memoryLimit;
     if (config.getBool("verify.enabled") && !verifyFits) {
       const std::string reason = fmt::format(

@@ -23,12 +23,14 @@ double secondsSince(Clock::time_point start) {
   return std::chrono::duration<double>(Clock::now() - start).count();
 }
 
+constexpr int64_t kVerifyMaxGridCells = int64_t{1} << 25;
+
 // Cells of `cellVoxels` voxels, widened to the mean triangle extent so a
 // coarse (simplified) mesh does not list each triangle in many cells.
 TriangleGridOptions gridOptions(const VolumeHeader& header, const SurfaceMesh& mesh, const VerifyOptions& options) {
   TriangleGridOptions grid = separationGridOptions(header, options.separation.paddingVoxels);
   // One-voxel cells up to about 320^3 voxels (8 bytes of offsets per cell).
-  grid.maxCells = int64_t{1} << 25;
+  grid.maxCells = kVerifyMaxGridCells;
   // Sums of the triangles' extents over fixed chunks, added in order: the
   // same cell size for any thread count.
   const auto triangleCount = static_cast<int64_t>(mesh.triangles.size());
@@ -86,6 +88,16 @@ std::vector<std::string> VerifyReport::failures() const {
   add(mesh.edges.nonManifoldEdges, "non-manifold edges that are not boundary edges");
   add(mesh.edges.windingErrors, "edges with inconsistent winding");
   return reasons;
+}
+
+int64_t verifyWorkingBytes(const VolumeHeader& header, int64_t triangles, const VerifyOptions& options) {
+  const Dims& d = header.dims;
+  const int64_t pad = 2 * (options.separation.paddingVoxels + 1);
+  const int64_t sliceVoxels = (d.nx + pad) * (d.ny + pad);
+  const int64_t cells = std::min(sliceVoxels * (d.nz + pad), kVerifyMaxGridCells);
+  constexpr int64_t kOffsetBytes = 8, kTriangleBytes = 32, kSlabVoxelBytes = 16;
+  return cells * kOffsetBytes + triangles * kTriangleBytes +
+         (options.separation.slabSlices + 2) * sliceVoxels * kSlabVoxelBytes;
 }
 
 VerifyReport verifyMesh(VolumeReader& volume, const SurfaceMesh& mesh, const VerifyOptions& options,

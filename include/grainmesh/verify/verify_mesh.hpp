@@ -66,6 +66,12 @@ struct VerifyReport {
   bool passed() const { return failures().empty(); }
 };
 
+// An upper estimate of verifyMesh's working memory beside the mesh itself
+// (grid offsets, grid lists, vertex stars, the separation slabs), for memory
+// plans. On the 1.95 M-triangle 800x213x71 surface it gives 195 MB where the
+// heap peak beside the mesh was 127 MB.
+int64_t verifyWorkingBytes(const VolumeHeader& header, int64_t triangles, const VerifyOptions& options = {});
+
 // Throws InputError for a mesh with out-of-range indices or non-finite
 // coordinates; everything else is reported.
 VerifyReport verifyMesh(VolumeReader& volume, const SurfaceMesh& mesh, const VerifyOptions& options,
