@@ -831,6 +831,7 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
         return result;
       }
       surface = assembleBlockSurface(blocks);
+      releaseFreeHeap();  // the block passes' garbage and the assembly's id map
       if (config.getBool("output.glued_ply")) {
         spdlog::warn("output.glued_ply: not written, the glued surface is never whole in memory on the block path");
       }
