@@ -37,6 +37,8 @@ class Bench:
         self.results.mkdir(parents=True, exist_ok=True)
         self.repeats = args.repeats
         self.threads = args.threads
+        self.resume = getattr(args, "resume", False)
+        self.max_time = getattr(args, "max_time", None)
 
     # ---- running commands -------------------------------------------------
     def measure(self, argv, log_name, check=True):
@@ -208,25 +210,51 @@ def case_voronoi(b):
             "verify_simplified": b.verify("voronoi.simplified", interpolated, simplified)}
 
 
-def run_config(b, name, input_path, memory_limit, extra_sets=(), extra_args=(), launcher=()):
+def run_config(b, name, input_path, memory_limit, extra_sets=(), extra_args=(), launcher=(), resumable=False):
     """`grainmesh run` in a fresh WORK/run-NAME; `launcher` goes before the
-    binary (mpirun ...), `extra_args` after the config (--stop-after ...)."""
+    binary (mpirun ...), `extra_args` after the config (--stop-after ...).
+    `resumable` (the opt-in cases that take hours): the run gets `--resume`
+    and bench's `--max-time`, and each process's timing is appended to
+    WORK/run-NAME.processes.json; with bench's `--resume` the folder is kept,
+    so an interrupted run continues, and the timing is the processes' sum
+    (wall, CPU) and largest peak RSS."""
     folder = b.work / f"run-{name}"
-    if folder.exists():
-        shutil.rmtree(folder)
+    processes_path = b.work / f"run-{name}.processes.json"
+    continuing = resumable and b.resume and folder.exists()
+    if not continuing:
+        if folder.exists():
+            shutil.rmtree(folder)
+        processes_path.unlink(missing_ok=True)
     config = b.work / f"run-{name}.toml"
     config.write_text(f'version = 1\n[input]\npath = "{input_path}"\n[output]\nfolder = "{folder}"\n'
                       f'[resources]\nmemory_limit = "{memory_limit}"\n')
     sets = []
     for item in extra_sets:
         sets += ["--set", item]
-    timing = b.timed([*launcher, *b.gm("run", config, *extra_args, *sets)], f"run-{name}", check=False)
+    if resumable:
+        extra_args = [*extra_args, "--resume"]
+        if b.max_time:
+            extra_args += ["--max-time", str(b.max_time)]
+    processes = b.load(processes_path) if continuing and processes_path.exists() else []
+    log_name = f"run-{name}" + (f".{len(processes)}" if processes else "")
+    timing = b.timed([*launcher, *b.gm("run", config, *extra_args, *sets)], log_name, check=False)
+    if resumable:
+        processes.append(timing)
+        processes_path.write_text(json.dumps(processes, indent=2) + "\n")
+        timing = {**timing, "wall_seconds": sum(p["wall_seconds"] for p in processes),
+                  "cpu_seconds": sum(p["cpu_seconds"] for p in processes),
+                  "peak_rss_bytes": max(p["peak_rss_bytes"] for p in processes)}
     report_path = folder / "report.json"
     report = b.load(report_path) if report_path.exists() else None
+    if resumable and report and timing["exit_code"] != 0:
+        report = None  # an earlier process's; this one stopped before writing its own
     result = {"timing": timing, "memory_limit": memory_limit, "report": report}
+    if resumable:
+        result["processes"] = processes
+        result["interrupted"] = timing["exit_code"] == 5
     if timing["exit_code"] != 0:
         # The run's own error message (the log's last error line).
-        errors = [line for line in (b.work / "logs" / f"run-{name}.log").read_text(errors="replace").splitlines()
+        errors = [line for line in (b.work / "logs" / f"{log_name}.log").read_text(errors="replace").splitlines()
                   if line.startswith("[E]")]
         result["error"] = errors[-1][4:] if errors else None
     return folder, result
@@ -265,9 +293,16 @@ def case_run_large(b):
     (dense labels 1 GiB; every 5th slice, grey guide) with a 2 GiB limit."""
     size, grains = "1024x1024x256", 60000
     _, sparse = synth_voronoi(b, size, grains)
-    folder, run = run_config(b, "large", sparse, "2GiB")
+    folder, run = run_config(b, "large", sparse, "2GiB", resumable=True)
     run["size"] = size
     run["grains"] = grains
+    stages = (run["report"] or {}).get("stages", {})
+    if "skipped" in stages.get("verify", {}):
+        # Verified outside the budget when the run's own check did not fit.
+        report = b.work / "run-large.verify.json"
+        timing = b.timed(b.gm("verify", folder / "interpolated.h5", folder / "surface.ply", "--json", report),
+                         "verify-large", check=False)
+        run["separate_verify"] = {"timing": timing, "report": b.load(report) if report.exists() else None}
     return run
 
 
@@ -518,6 +553,9 @@ def main():
     parser.add_argument("--repeats", type=int, default=3, help="runs per timed small case (median)")
     parser.add_argument("--threads", type=int, default=os.cpu_count() or 1)
     parser.add_argument("--no-report", action="store_true", help="do not regenerate docs/benchmarks.md")
+    parser.add_argument("--resume", action="store_true",
+                        help="opt-in cases: continue the interrupted run in WORK instead of starting afresh")
+    parser.add_argument("--max-time", type=float, help="opt-in cases: the run stops (resumably) after this many s")
     args = parser.parse_args()
     if args.list:
         for name, function in CASES.items():

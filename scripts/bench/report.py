@@ -413,21 +413,45 @@ class Report:
         if not r:
             self.targets.append((6, text, "", "", "not measured: the `run_large` case is not in these results"))
             return
-        report = self.run_section(record, r, f"`grainmesh run` at 1024x1024x256: Voronoi, {fmt_int(r['grains'])} "
-                                  f"grains, every 5th slice, grey guide, memory_limit {r['memory_limit']}", text, "")
+        title = (f"`grainmesh run` at 1024x1024x256: Voronoi, {fmt_int(r['grains'])} grains, every 5th slice, "
+                 f"grey guide, memory_limit {r['memory_limit']}")
+        processes = r.get("processes") or [r["timing"]]
+        if r.get("interrupted"):
+            self.section_heading(title, record)
+            self.out(f"Interrupted (exit 5) after {len(processes)} process(es), {fmt_s(r['timing']['wall_seconds'])} "
+                     f"wall so far, peak RSS {fmt_mib(r['timing']['peak_rss_bytes'])}; `scripts/bench.sh --only "
+                     f"run_large --resume` continues it.")
+            self.out()
+            self.target(6, text, "", "not finished yet", False)
+            return
+        report = self.run_section(record, r, title, text, "")
         if not report:
             return
         timing = r["timing"]
+        limit = 2 << 30
         verify = report.get("stages", {}).get("verify", {})
         mid, out = report.get("midpoint_triangles", 0), report.get("output_triangles", 0)
-        self.out(f"Whole run: {fmt_s(timing['wall_seconds'])} wall, {fmt_s(timing['cpu_seconds'])} CPU, peak RSS "
-                 f"{fmt_mib(timing['peak_rss_bytes'])}, {fmt_int(mid)} midpoint -> {fmt_int(out)} triangles "
+        spread = f" in {len(processes)} processes (`--resume`; peak of the largest)" if len(processes) > 1 else ""
+        self.out(f"Whole run{spread}: {fmt_s(timing['wall_seconds'])} wall, {fmt_s(timing['cpu_seconds'])} CPU, "
+                 f"peak RSS {fmt_mib(timing['peak_rss_bytes'])}, {fmt_int(mid)} midpoint -> {fmt_int(out)} triangles "
                  f"({mid / max(1, out):.1f}x).")
         self.out()
         ok = verify.get("passed") and verify.get("violations") == 0 and verify.get("intersecting_pairs") == 0
-        self.target(6, text, "", f"{fmt_mib(timing['peak_rss_bytes'])}, "
-                    f"{'PASS 0/0' if ok else 'verification failed or not run'}",
-                    bool(ok) and timing["peak_rss_bytes"] <= (2 << 30))
+        verified = f"{'PASS 0/0' if ok else 'verification failed or not run'}"
+        peak = timing["peak_rss_bytes"]
+        separate = r.get("separate_verify")
+        if separate and not ok:
+            vr, vt = separate.get("report") or {}, separate["timing"]
+            sep = vr.get("separation", {})
+            pairs = vr.get("intersections", {}).get("intersecting_pairs")
+            ok = bool(vr.get("passed")) and sep.get("violations") == 0 and pairs == 0
+            verified = (f"{'PASS' if ok else 'FAIL'} {sep.get('violations')}/{pairs} by a separate `grainmesh "
+                        f"verify` (peak {fmt_mib(vt['peak_rss_bytes'])})")
+            self.out(f"The run skipped verification for the budget (\"{verify.get('skipped')}\"); `{vt['command']}` "
+                     f"took {fmt_s(vt['wall_seconds'])}, peak RSS {fmt_mib(vt['peak_rss_bytes'])}: {verified}.")
+            self.out()
+            peak = max(peak, vt["peak_rss_bytes"])
+        self.target(6, text, "", f"{fmt_mib(timing['peak_rss_bytes'])}, {verified}", bool(ok) and peak <= limit)
 
     def cluster(self):
         record, r = self.case("cluster")
