@@ -197,9 +197,11 @@ constexpr double kFinalFraction = 0.1;          // final / midpoint triangles (m
 // Planned with a final fraction nearer the measured one than kFinalFraction.
 constexpr double kOutputFinalFraction = 0.07;
 constexpr int64_t kOutputTriangleBytes = 60;
-// Draco's encoder, per triangle of one file (measured 165 on 1.95 M
-// triangles); files of fewer triangles bound it (draco_mesh.hpp).
-constexpr int64_t kDracoTriangleBytes = 180;
+// Writing one Draco file, per triangle of it, beside the mesh: the part's
+// copy, the encoder, the writer's decoding check (heap peak 207 bytes for one
+// file of 1.95 M triangles, 247 for parts of 975,118); files of fewer
+// triangles bound it (draco_mesh.hpp).
+constexpr int64_t kDracoTriangleBytes = 270;
 constexpr int64_t kMinDracoPartTriangles = 100000;
 constexpr int64_t kBufferedTriangleBytes = 110; // building the block store
 // Block rounds (run.cpp step 5): another round only while the last one

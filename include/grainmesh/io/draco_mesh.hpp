@@ -33,7 +33,7 @@ struct DracoWriteOptions {
   bool verifyVertices = true;
   // A mesh with more triangles is written as several files of nearly equal
   // triangle ranges, at most this many each (0: always one file), which bounds
-  // the encoder's memory (about 160 bytes a triangle). The parts share one
+  // the writer's memory (encoder and check: 200-250 bytes a triangle). The parts share one
   // quantisation grid (the whole mesh's box), so a vertex on two parts decodes
   // to one position in both and readDracoMeshParts joins them again.
   int64_t maxTrianglesPerFile = 0;
