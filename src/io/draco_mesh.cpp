@@ -405,23 +405,28 @@ void writeOneFile(const std::filesystem::path& path, const SurfaceMesh& mesh, co
 }
 
 // Triangles [first, last) of `mesh` with the vertices they use, renumbered
-// in order of first use.
-SurfaceMesh triangleRange(const SurfaceMesh& mesh, size_t first, size_t last) {
+// in order of first use. `partVertex` (one entry per mesh vertex, all -1) is
+// scratch, left all -1 again.
+SurfaceMesh triangleRange(const SurfaceMesh& mesh, size_t first, size_t last, std::vector<int32_t>& partVertex) {
   SurfaceMesh part;
-  std::unordered_map<int32_t, int32_t> partVertex;
+  std::vector<int32_t> used;
   part.triangles.reserve(last - first);
   part.triangleLabels.assign(mesh.triangleLabels.begin() + static_cast<std::ptrdiff_t>(first),
                              mesh.triangleLabels.begin() + static_cast<std::ptrdiff_t>(last));
   for (size_t t = first; t < last; ++t) {
     std::array<int32_t, 3> corners{};
     for (int k = 0; k < 3; ++k) {
-      const int32_t v = mesh.triangles[t][k];
-      auto [it, inserted] = partVertex.emplace(v, static_cast<int32_t>(part.vertices.size()));
-      if (inserted) part.vertices.push_back(mesh.vertices[static_cast<size_t>(v)]);
-      corners[k] = it->second;
+      const auto v = static_cast<size_t>(mesh.triangles[t][k]);
+      if (partVertex[v] < 0) {
+        partVertex[v] = static_cast<int32_t>(part.vertices.size());
+        part.vertices.push_back(mesh.vertices[v]);
+        used.push_back(static_cast<int32_t>(v));
+      }
+      corners[k] = partVertex[v];
     }
     part.triangles.push_back(corners);
   }
+  for (int32_t v : used) partVertex[static_cast<size_t>(v)] = -1;
   return part;
 }
 
@@ -485,9 +490,10 @@ std::vector<std::filesystem::path> writeDracoMesh(const std::filesystem::path& p
   const size_t triangles = mesh.triangles.size();
   const size_t perPart = (triangles + static_cast<size_t>(parts) - 1) / static_cast<size_t>(parts);
   std::vector<std::array<float, 3>> decodedPositions;
+  std::vector<int32_t> partVertex(mesh.vertices.size(), -1);
   for (int64_t k = 0; k < parts; ++k) {
     const size_t first = static_cast<size_t>(k) * perPart, last = std::min(triangles, first + perPart);
-    const SurfaceMesh part = triangleRange(mesh, first, last);
+    const SurfaceMesh part = triangleRange(mesh, first, last, partVertex);
     writeOneFile(paths[static_cast<size_t>(k)], part, options,
                  {static_cast<int32_t>(k + 1), static_cast<int32_t>(parts)}, box,
                  options.verifyVertices ? &decodedPositions : nullptr);
