@@ -12,7 +12,6 @@
 #include <sstream>
 #include <numeric>
 #include <optional>
-#include <regex>
 #include <thread>
 
 #include "grainmesh/errors.hpp"
@@ -240,13 +239,27 @@ int64_t surfaceMeshBytes(const SurfaceMesh& mesh) {
                               mesh.triangleLabels.capacity() * sizeof(mesh.triangleLabels[0]));
 }
 
-// STEM.drc and STEM.part-K-of-N.drc in `folder` (dracoPartPaths).
+// Whether `name` is STEM.part-K-of-N.drc (dracoPartPaths), K and N digits.
+bool isDracoPartName(const std::string& name, const std::string& stem) {
+  const std::string head = stem + ".part-", tail = ".drc";
+  if (name.size() <= head.size() + tail.size() || name.compare(0, head.size(), head) != 0 ||
+      name.compare(name.size() - tail.size(), tail.size(), tail) != 0) {
+    return false;
+  }
+  const std::string middle = name.substr(head.size(), name.size() - head.size() - tail.size());
+  const size_t of = middle.find("-of-");
+  auto digits = [](const std::string& text) {
+    return !text.empty() && std::all_of(text.begin(), text.end(), [](char c) { return c >= '0' && c <= '9'; });
+  };
+  return of != std::string::npos && digits(middle.substr(0, of)) && digits(middle.substr(of + 4));
+}
+
+// STEM.drc and STEM.part-K-of-N.drc in `folder`.
 void removeDracoOutputs(const fs::path& folder, const std::string& stem) {
   std::error_code error;
   fs::remove(folder / (stem + ".drc"), error);
-  const std::regex part(stem + R"(\.part-[0-9]+-of-[0-9]+\.drc)");
   for (const auto& entry : fs::directory_iterator(folder, error)) {
-    if (std::regex_match(entry.path().filename().string(), part)) fs::remove(entry.path(), error);
+    if (isDracoPartName(entry.path().filename().string(), stem)) fs::remove(entry.path(), error);
   }
 }
 
