@@ -355,9 +355,13 @@ class Report:
         if rounds:
             self.out("Block rounds (two passes each; another round while the result is too large for the final "
                      "whole-surface pass and the last round removed at least 10%): " + "; ".join(
-                         f"round {x['round']}: {x['block_voxels']}-voxel blocks, {fmt_int(x['blocks'])} blocks, "
-                         f"{fmt_int(x['input_triangles'])} -> {fmt_int(x['output_triangles'])} triangles in "
-                         f"{fmt_s(x['seconds'])}" for x in rounds) + ".")
+                         f"round {x['round']}: {x['block_voxels']}-voxel blocks, " +
+                         (f"{fmt_int(x['output_triangles'])} triangles, done by an earlier process" if x.get("from_store")
+                          else f"{fmt_int(x['blocks'])} blocks, {fmt_int(x['input_triangles'])} -> "
+                          f"{fmt_int(x['output_triangles'])} triangles in {fmt_s(x['seconds'])}"
+                          + (f" ({fmt_int(x['blocks_from_store'])} of them by an earlier process)"
+                             if x.get("blocks_from_store") else ""))
+                         for x in rounds) + ".")
             self.out()
 
     def run(self):
@@ -432,6 +436,13 @@ class Report:
         verify = report.get("stages", {}).get("verify", {})
         mid, out = report.get("midpoint_triangles", 0), report.get("output_triangles", 0)
         spread = f" in {len(processes)} processes (`--resume`; peak of the largest)" if len(processes) > 1 else ""
+        if len(processes) > 1:
+            self.out("The run's processes (a resumed run's stage table above has the stages of earlier processes "
+                     "from its work manifest, and the last process's own times):")
+            self.out()
+            self.table(["process", "command", "wall", "CPU", "peak RSS", "exit"],
+                       [[str(i + 1), f"`{p['command']}`", fmt_s(p["wall_seconds"]), fmt_s(p["cpu_seconds"]),
+                         fmt_mib(p["peak_rss_bytes"]), str(p["exit_code"])] for i, p in enumerate(processes)])
         self.out(f"Whole run{spread}: {fmt_s(timing['wall_seconds'])} wall, {fmt_s(timing['cpu_seconds'])} CPU, "
                  f"peak RSS {fmt_mib(timing['peak_rss_bytes'])}, {fmt_int(mid)} midpoint -> {fmt_int(out)} triangles "
                  f"({mid / max(1, out):.1f}x).")
