@@ -122,8 +122,11 @@ void run(const RunArguments& arguments, GlobalOptions& global) {
   std::signal(SIGTERM, SIG_DFL);
   std::signal(SIGINT, SIG_DFL);
   if (!result.complete) {
-    spdlog::info("stopped after {} in {:.2f} s ({} work unit(s) here); `grainmesh run CONFIG --resume` continues",
-                 result.stoppedAfter, result.seconds, result.unitsRun);
+    // unitsRun counts the distributed units (gaps, facet units) only.
+    const std::string units =
+        result.unitsRun > 0 ? fmt::format(" ({} distributed work unit(s) here)", result.unitsRun) : "";
+    spdlog::info("stopped after {} in {:.2f} s{}; `grainmesh run CONFIG --resume` continues", result.stoppedAfter,
+                 result.seconds, units);
     return;
   }
   spdlog::info("run finished in {:.2f} s: {} midpoint -> {} triangles{}; outputs in {}; peak memory {}", result.seconds,
