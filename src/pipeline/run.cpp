@@ -414,8 +414,10 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
         writer->commit();
       }
       if (coordinator) {
-        stageReport(interpolated ? "interpolate" : "ingest", since(stageStart), details);
-        manifest.markDone("volume", details);
+        const std::string stage = interpolated ? "interpolate" : "ingest";
+        stageReport(stage, since(stageStart), details);
+        // With its seconds and peak, so a resumed run's report still has them.
+        manifest.markDone("volume", report["stages"][stage]);
         for (const GapUnit& gap : gaps) fs::remove(gapUnitPath(work, gap), error);
       }
       checkpoint();
@@ -594,7 +596,7 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
       spdlog::info("facets: {} units over {} ranks, {} midpoint -> {} triangles in {:.2f} s", ran.units,
                    cluster.size(), facetStats.midpointTriangles, facetStats.outputTriangles, facetStats.seconds);
       stageReport("facets", facetStats.seconds, details);
-      manifest.markDone("facets", details);
+      manifest.markDone("facets", report["stages"]["facets"]);
     }
     if (!coordinator) {  // the facet stage was done before: the rest is rank 0's
       result.complete = false;
@@ -614,7 +616,7 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
       spdlog::info("facets: {} midpoint -> {} triangles ({} hooks) in {} batches, {:.2f} s", facetStats.midpointTriangles,
                    facetStats.outputTriangles, facetStats.hookTriangles, facetStats.batches, facetStats.seconds);
       stageReport("facets", facetStats.seconds, details);
-      manifest.markDone("facets", details);
+      manifest.markDone("facets", report["stages"]["facets"]);
     } else {
       report["stages"]["facets"] = manifest.units()["facets"];
     }
@@ -685,7 +687,7 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
                      built.facets, built.triangles, buildOptions.layout.cellCount(), buildOptions.layout.cellVoxels,
                      built.seconds);
         stageReport("glue", built.seconds, details);
-        manifest.markDone("block_store", details);
+        manifest.markDone("block_store", report["stages"]["glue"]);
         checkpoint();
       } else {
         report["stages"]["glue"] = manifest.units()["block_store"];

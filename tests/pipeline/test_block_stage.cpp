@@ -310,6 +310,11 @@ TEST_F(RunBlocks, StopAfterBlocksThenResumeWritesTheOutputsWithDracoInParts) {
   const auto resumed = runCli("run " + split.string() + " --resume" + parts);
   ASSERT_EQ(resumed.exitCode, 0) << resumed.output;
   const nlohmann::json report = readJson(scratch / "split" / "report.json");
+  // The stages the first process finished keep its times (from the manifest).
+  for (const char* stage : {"interpolate", "facets", "glue"}) {
+    EXPECT_GT(report["stages"][stage].value("seconds", -1.0), 0.0) << stage;
+    EXPECT_GT(report["stages"][stage].value("peak_memory_bytes", int64_t{0}), 0) << stage;
+  }
   const int64_t triangles = report["output_triangles"];
   const int64_t expectedParts = (triangles + 399) / 400;
   ASSERT_GE(expectedParts, 2);
