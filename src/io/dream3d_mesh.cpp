@@ -5,8 +5,6 @@
 #include "grainmesh/io/dream3d_mesh.hpp"
 
 #include <fmt/format.h>
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
 
 #include <algorithm>
 #include <cerrno>
@@ -19,6 +17,7 @@
 #include <vector>
 
 #include "grainmesh/errors.hpp"
+#include "grainmesh/mesh/topology.hpp"
 #include "io/validate.hpp"
 #include "grainmesh/util/atomic_file.hpp"
 #include "grainmesh/volume/volume_header.hpp"
@@ -324,50 +323,18 @@ class Hdf5MeshReader {
 }  // namespace
 
 std::vector<int8_t> dream3dNodeTypes(const SurfaceMesh& mesh) {
-  // The types follow from each vertex's curve edges (mesh edges of three or
-  // more triangles, mesh/topology.hpp) alone: none -> facet, two -> triple
-  // line, any other number -> boundary vertex (quad point). Counted over a
-  // vertex -> triangles table (12 bytes a triangle) rather than
-  // analyzeTopology's facets and polylines, which cost several times that on
-  // the out-of-core pipeline's large surfaces.
-  const size_t vertexCount = mesh.vertices.size();
-  std::vector<int64_t> starBegin(vertexCount + 1, 0);
-  for (const auto& triangle : mesh.triangles)
-    for (int32_t v : triangle) ++starBegin[static_cast<size_t>(v) + 1];
-  for (size_t v = 0; v < vertexCount; ++v) starBegin[v + 1] += starBegin[v];
-  std::vector<int32_t> starTriangles(static_cast<size_t>(starBegin[vertexCount]));
-  {
-    std::vector<int64_t> cursor(starBegin.begin(), starBegin.end() - 1);
-    for (size_t t = 0; t < mesh.triangles.size(); ++t)
-      for (int32_t v : mesh.triangles[t]) starTriangles[static_cast<size_t>(cursor[static_cast<size_t>(v)]++)] =
-          static_cast<int32_t>(t);
+  // From each vertex's curve edges alone (mesh/topology.hpp), not the whole
+  // analyzeTopology: its facets and polylines cost several times as much
+  // memory on the out-of-core pipeline's large surfaces.
+  const std::vector<int32_t> curveEdges = curveEdgeCounts(mesh);
+  std::vector<int8_t> types(curveEdges.size());
+  for (size_t v = 0; v < curveEdges.size(); ++v) {
+    const Dream3dNodeType type = curveEdges[v] < 0    ? Dream3dNodeType::kUnused
+                                 : curveEdges[v] == 0 ? Dream3dNodeType::kFacet
+                                 : curveEdges[v] == 2 ? Dream3dNodeType::kTripleLine
+                                                      : Dream3dNodeType::kQuadPoint;
+    types[v] = static_cast<int8_t>(type);
   }
-  std::vector<int8_t> types(vertexCount, static_cast<int8_t>(Dream3dNodeType::kUnused));
-  tbb::parallel_for(tbb::blocked_range<size_t>(0, vertexCount, 4096), [&](const tbb::blocked_range<size_t>& range) {
-    std::vector<int32_t> neighbours;
-    for (size_t v = range.begin(); v != range.end(); ++v) {
-      if (starBegin[v] == starBegin[v + 1]) continue;
-      neighbours.clear();
-      for (int64_t i = starBegin[v]; i < starBegin[v + 1]; ++i) {
-        for (int32_t u : mesh.triangles[static_cast<size_t>(starTriangles[static_cast<size_t>(i)])]) {
-          if (static_cast<size_t>(u) != v) neighbours.push_back(u);
-        }
-      }
-      // Each neighbour appears once per triangle on the edge to it.
-      std::sort(neighbours.begin(), neighbours.end());
-      int curveEdges = 0;
-      for (size_t i = 0; i < neighbours.size();) {
-        size_t j = i;
-        while (j < neighbours.size() && neighbours[j] == neighbours[i]) ++j;
-        curveEdges += j - i >= 3;
-        i = j;
-      }
-      const Dream3dNodeType type = curveEdges == 0   ? Dream3dNodeType::kFacet
-                                   : curveEdges == 2 ? Dream3dNodeType::kTripleLine
-                                                     : Dream3dNodeType::kQuadPoint;
-      types[v] = static_cast<int8_t>(type);
-    }
-  });
   return types;
 }
 

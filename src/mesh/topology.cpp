@@ -299,6 +299,35 @@ void numberFacets(const SurfaceMesh& mesh, ConcurrentUnionFind& components, Mesh
 
 }  // namespace
 
+std::vector<int32_t> curveEdgeCounts(const SurfaceMesh& mesh) {
+  const Incidence incidence = buildIncidence(mesh);
+  const size_t vertexCount = mesh.vertices.size();
+  std::vector<int32_t> counts(vertexCount, -1);
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, vertexCount, 4096), [&](const tbb::blocked_range<size_t>& range) {
+    std::vector<int32_t> neighbours;
+    for (size_t v = range.begin(); v != range.end(); ++v) {
+      if (incidence.offsets[v] == incidence.offsets[v + 1]) continue;
+      neighbours.clear();
+      for (uint32_t i = incidence.offsets[v]; i < incidence.offsets[v + 1]; ++i) {
+        for (int32_t u : mesh.triangles[static_cast<size_t>(incidence.triangles[i])]) {
+          if (static_cast<size_t>(u) != v) neighbours.push_back(u);
+        }
+      }
+      // Each neighbour appears once per triangle on the edge to it.
+      std::sort(neighbours.begin(), neighbours.end());
+      int32_t curveEdges = 0;
+      for (size_t i = 0; i < neighbours.size();) {
+        size_t j = i;
+        while (j < neighbours.size() && neighbours[j] == neighbours[i]) ++j;
+        curveEdges += j - i >= 3;
+        i = j;
+      }
+      counts[v] = curveEdges;
+    }
+  });
+  return counts;
+}
+
 MeshTopology analyzeTopology(const SurfaceMesh& mesh, const TopologyOptions& options) {
   MeshTopology topology;
   topology.triangleFacet = largeVector<int32_t>(mesh.triangles.size(), 0);

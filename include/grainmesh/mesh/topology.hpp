@@ -87,4 +87,10 @@ struct MeshTopology {
 // vertex index.
 MeshTopology analyzeTopology(const SurfaceMesh& mesh, const TopologyOptions& options = {});
 
+// Curve edges (three or more triangles) at each vertex, -1 for a vertex no
+// triangle uses: the vertex kinds alone (0 inside a facet, 2 on a boundary
+// edge, any other number a boundary vertex), from the vertex -> triangle
+// table only (12 bytes a triangle), without facets or polylines.
+std::vector<int32_t> curveEdgeCounts(const SurfaceMesh& mesh);
+
 }  // namespace grainmesh
