@@ -104,17 +104,25 @@ void checkWritable(const std::filesystem::path& path, const SurfaceMesh& mesh) {
 
 // Distinct positions among the vertices that triangles use: what the reader
 // must find again after merging points.
+// Sorts `points` (coordinates with -0 folded into +0) and counts the distinct
+// ones: sorted rather than hashed, which costs only the points themselves.
+template <class Point>
+int64_t distinctCount(std::vector<Point>& points) {
+  for (auto& p : points)
+    for (auto& c : p) c += 0;
+  std::sort(points.begin(), points.end());
+  return std::unique(points.begin(), points.end()) - points.begin();
+}
+
 int64_t distinctUsedPositions(const SurfaceMesh& mesh) {
-  // Sorted rather than hashed: 24 bytes a vertex on large meshes.
   std::vector<bool> used(mesh.vertices.size(), false);
   for (const auto& triangle : mesh.triangles)
     for (int32_t v : triangle) used[v] = true;
   std::vector<Vec3> positions;
   for (size_t v = 0; v < mesh.vertices.size(); ++v) {
-    if (used[v]) positions.push_back({mesh.vertices[v][0] + 0.0, mesh.vertices[v][1] + 0.0, mesh.vertices[v][2] + 0.0});
+    if (used[v]) positions.push_back(mesh.vertices[v]);
   }
-  std::sort(positions.begin(), positions.end());
-  return std::unique(positions.begin(), positions.end()) - positions.begin();
+  return distinctCount(positions);
 }
 
 struct PartOf {
@@ -430,14 +438,6 @@ SurfaceMesh triangleRange(const SurfaceMesh& mesh, size_t first, size_t last, st
   return part;
 }
 
-// Sorted distinct float triples (-0 folded into +0), counted.
-int64_t distinctCount(std::vector<std::array<float, 3>>& points) {
-  for (auto& p : points)
-    for (float& c : p) c += 0.0f;
-  std::sort(points.begin(), points.end());
-  return std::unique(points.begin(), points.end()) - points.begin();
-}
-
 }  // namespace
 
 int64_t dracoPartCount(int64_t triangles, const DracoWriteOptions& options) {
@@ -456,6 +456,22 @@ std::vector<std::filesystem::path> dracoPartPaths(const std::filesystem::path& p
     paths.push_back(part);
   }
   return paths;
+}
+
+bool isDracoPartPath(const std::filesystem::path& path, const std::filesystem::path& candidate) {
+  if (candidate.parent_path() != path.parent_path()) return false;
+  const std::string name = candidate.filename().string();
+  const std::string head = path.stem().string() + ".part-", tail = path.extension().string();
+  if (name.size() <= head.size() + tail.size() || name.compare(0, head.size(), head) != 0 ||
+      name.compare(name.size() - tail.size(), tail.size(), tail) != 0) {
+    return false;
+  }
+  const std::string middle = name.substr(head.size(), name.size() - head.size() - tail.size());
+  const size_t of = middle.find("-of-");
+  auto digits = [](const std::string& text) {
+    return !text.empty() && std::all_of(text.begin(), text.end(), [](char c) { return c >= '0' && c <= '9'; });
+  };
+  return of != std::string::npos && digits(middle.substr(0, of)) && digits(middle.substr(of + 4));
 }
 
 std::vector<std::filesystem::path> writeDracoMesh(const std::filesystem::path& path, const SurfaceMesh& mesh,

@@ -239,27 +239,12 @@ int64_t surfaceMeshBytes(const SurfaceMesh& mesh) {
                               mesh.triangleLabels.capacity() * sizeof(mesh.triangleLabels[0]));
 }
 
-// Whether `name` is STEM.part-K-of-N.drc (dracoPartPaths), K and N digits.
-bool isDracoPartName(const std::string& name, const std::string& stem) {
-  const std::string head = stem + ".part-", tail = ".drc";
-  if (name.size() <= head.size() + tail.size() || name.compare(0, head.size(), head) != 0 ||
-      name.compare(name.size() - tail.size(), tail.size(), tail) != 0) {
-    return false;
-  }
-  const std::string middle = name.substr(head.size(), name.size() - head.size() - tail.size());
-  const size_t of = middle.find("-of-");
-  auto digits = [](const std::string& text) {
-    return !text.empty() && std::all_of(text.begin(), text.end(), [](char c) { return c >= '0' && c <= '9'; });
-  };
-  return of != std::string::npos && digits(middle.substr(0, of)) && digits(middle.substr(of + 4));
-}
-
-// STEM.drc and STEM.part-K-of-N.drc in `folder`.
-void removeDracoOutputs(const fs::path& folder, const std::string& stem) {
+// PATH and its parts (an earlier run's, whatever their number).
+void removeDracoOutputs(const fs::path& path) {
   std::error_code error;
-  fs::remove(folder / (stem + ".drc"), error);
-  for (const auto& entry : fs::directory_iterator(folder, error)) {
-    if (isDracoPartName(entry.path().filename().string(), stem)) fs::remove(entry.path(), error);
+  fs::remove(path, error);
+  for (const auto& entry : fs::directory_iterator(path.parent_path(), error)) {
+    if (isDracoPartPath(path, entry.path())) fs::remove(entry.path(), error);
   }
 }
 
@@ -893,7 +878,7 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
       } else if (triangles * kDracoTriangleBytes > room) {
         dracoOptions.maxTrianglesPerFile = std::max(kMinDracoPartTriangles, room / kDracoTriangleBytes);
       }
-      removeDracoOutputs(out, "surface");  // a previous run's file or parts
+      removeDracoOutputs(out / "surface.drc");  // a previous run's file or parts
       for (const fs::path& path : writeDracoMesh(out / "surface.drc", surface, dracoOptions)) recordOutput(path);
     }
     if (config.getBool("output.dream3d")) {

@@ -258,6 +258,10 @@ TEST(DracoMesh, LargeMeshIsWrittenInPartsThatJoinAgain) {
   ASSERT_EQ(paths.size(), 3u);
   EXPECT_EQ(paths, dracoPartPaths(dir / "s.drc", 3));
   EXPECT_TRUE(folderHasOnly(dir.path(), {"s.part-1-of-3.drc", "s.part-2-of-3.drc", "s.part-3-of-3.drc"}));
+  for (const auto& path : paths) EXPECT_TRUE(isDracoPartPath(dir / "s.drc", path)) << path;
+  for (const char* other : {"s.drc", "s.part-1-of-x.drc", "s.part--of-3.drc", "t.part-1-of-3.drc", "s.part-1-of-3.ply"}) {
+    EXPECT_FALSE(isDracoPartPath(dir / "s.drc", dir / other)) << other;
+  }
   int64_t partTriangles = 0;
   for (const auto& path : paths) {
     const SurfaceMesh part = readDracoMesh(path);

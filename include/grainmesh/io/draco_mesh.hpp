@@ -44,6 +44,9 @@ int64_t dracoPartCount(int64_t triangles, const DracoWriteOptions& options);
 // `path` itself for one part; else STEM.part-K-of-N.EXT, K from 1 (zero-padded
 // to N's width), beside it.
 std::vector<std::filesystem::path> dracoPartPaths(const std::filesystem::path& path, int64_t parts);
+// Whether `candidate` is one of `path`'s parts for some N (beside it, named as
+// dracoPartPaths names them): how a new run finds an old run's parts.
+bool isDracoPartPath(const std::filesystem::path& path, const std::filesystem::path& candidate);
 
 // Writes atomically (each part), returning the files written
 // (dracoPartPaths). Each part records "grainmesh_part" K and
