@@ -423,7 +423,8 @@ MeshTopology analyzeTopology(const SurfaceMesh& mesh, const TopologyOptions& opt
     const auto id = static_cast<int32_t>(topology.boundaryEdgeCount++);
     const EdgeFacets firstFacets = edgeFacets[static_cast<size_t>(firstEdge)];
     const std::vector<int32_t> firstList = facetList(static_cast<size_t>(firstEdge));
-    std::vector<int32_t> facets = firstList;  // the union along the polyline
+    std::vector<int32_t> facets;  // the union along the polyline (listed only)
+    if (list) facets = firstList;
     bool varying = false;
     size_t current = start;
     int32_t edge = firstEdge;
