@@ -97,6 +97,7 @@ nlohmann::json statsJson(const SimplifyStats& stats) {
           {"moves_tried", stats.movesTried},
           {"moves_accepted", stats.movesAccepted},
           {"phases", stats.phases},
+          {"slab_cells", stats.slabCells},
           {"sweeps", stats.sweeps},
           {"seconds", stats.seconds},
           {"tests", tests},

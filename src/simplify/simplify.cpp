@@ -1351,23 +1351,38 @@ SimplifyResult simplifySurface(SurfaceMesh& surface, const DomainLabels& domain,
   std::stable_sort(axes.begin(), axes.end(), [&](int p, int q) {
     return shared.index.cells()[static_cast<size_t>(p)] > shared.index.cells()[static_cast<size_t>(q)];
   });
-  const int slabCells = options.slabCells;
+  // Slab width along an axis: the option's, narrowed on short axes (out-of-
+  // core blocks) so that each phase has enough slabs to share evenly among
+  // the threads; on a 96-voxel block, slabs of 6 cells left a phase four
+  // slabs for two threads. The width depends on the mesh only, never on the
+  // thread count, so the result does not either.
+  auto slabWidth = [&](int axis) {
+    if (options.slabCells <= 0) return 0;
+    constexpr int64_t kMinSlabs = 12;
+    constexpr int kMinWidth = 3;
+    const int64_t narrowed = shared.index.cells()[static_cast<size_t>(axis)] / kMinSlabs;
+    return static_cast<int>(
+        std::max<int64_t>(std::min<int64_t>(options.slabCells, narrowed), std::min(options.slabCells, kMinWidth)));
+  };
   auto sliceable = [&](int axis) {
-    return slabCells > 0 && shared.index.cells()[static_cast<size_t>(axis)] >= 4 * slabCells;
+    const int width = slabWidth(axis);
+    return width > 0 && shared.index.cells()[static_cast<size_t>(axis)] >= 4 * width;
   };
   const bool parallel =
       sliceable(axes[0]) && options.targetTriangles == 0 && stats.inputTriangles >= options.parallelMinTriangles;
   const bool crossRound = parallel && options.crossSlabRound && sliceable(axes[1]);
+  if (parallel) stats.slabCells = slabWidth(axes[0]);
   auto runSchedule = [&] {
     if (parallel) {
+      const int width = slabWidth(axes[0]);
       for (int round = 0; round < 2; ++round) {
-        const int shift = round == 0 ? 0 : slabCells / 2;
-        runPhase(axes[0], slabCells, shift, 0);
-        runPhase(axes[0], slabCells, shift, 1);
+        const int shift = round == 0 ? 0 : width / 2;
+        runPhase(axes[0], width, shift, 0);
+        runPhase(axes[0], width, shift, 1);
       }
       if (crossRound) {
-        runPhase(axes[1], slabCells, 0, 0);
-        runPhase(axes[1], slabCells, 0, 1);
+        runPhase(axes[1], slabWidth(axes[1]), 0, 0);
+        runPhase(axes[1], slabWidth(axes[1]), 0, 1);
       }
     }
     runPhase(axes[0], 0, 0, 0);

@@ -220,6 +220,34 @@ TEST(Simplify, ParallelSlabsAreDeterministic) {
   expectSeparates(volume, one);
 }
 
+// A short longest axis gets narrower slabs (at least 3 cells) instead of too
+// few for the threads to share, or none: 40 voxels are about 22 index cells,
+// under four slabs of the default 6 cells.
+TEST(Simplify, ShortAxesGetNarrowerSlabs) {
+  MemoryVolume volume = synthVolume(SynthShape::kVoronoi, {40, 14, 12}, 12);
+  const SurfaceMesh input = extractMidpointSurface(volume).mesh;
+  const DomainLabels domain = DomainLabels::fromVolume(volume);
+  SimplifyOptions options;
+  options.parallelMinTriangles = 0;
+  ASSERT_EQ(options.slabCells, 6);
+  auto run = [&](int threads) {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, static_cast<size_t>(threads));
+    SurfaceMesh mesh = input;
+    const SimplifyResult result = simplifySurface(mesh, domain, options);
+    EXPECT_EQ(result.stats.slabCells, 3);
+    EXPECT_GT(result.stats.phases, 1);
+    return mesh;
+  };
+  const SurfaceMesh one = run(1);
+  const SurfaceMesh two = run(2);
+  EXPECT_EQ(one.vertices, two.vertices);
+  EXPECT_EQ(one.triangles, two.triangles);
+  expectSeparates(volume, one);
+  options.slabCells = 0;
+  SurfaceMesh serial = input;
+  EXPECT_EQ(simplifySurface(serial, domain, options).stats.slabCells, 0);
+}
+
 TEST(Simplify, CommandLineWritesAVerifiedMesh) {
   testing::ScratchDir dir;
   const auto volume = dir / "sphere.h5";

@@ -90,8 +90,9 @@ struct SimplifyOptions {
   // Exact in a serial run; a parallel run checks it between phases.
   int64_t targetTriangles = 0;
   // Slab parallelism: slabs of this many index cells (12 voxels) along the
-  // longest axis; meshes under parallelMinTriangles run serially. 0 disables
-  // slabs.
+  // longest axis, narrowed (to 3 cells at least) where that axis has fewer
+  // than 12 such slabs; meshes under parallelMinTriangles run serially. 0
+  // disables slabs.
   int slabCells = 6;
   int64_t parallelMinTriangles = 200000;
   // After the two rounds of slabs along the longest axis, one round of slabs
@@ -145,6 +146,7 @@ struct SimplifyStats {
   std::array<double, static_cast<int>(SimplifyTest::kCount)> testSeconds{};
   CollisionCounters collision;
   int phases = 0;
+  int slabCells = 0;  // slab width (index cells) along the longest axis; 0: serial
   int sweeps = 0;  // final sweeps run
   int64_t serialCollapses = 0;  // accepted in the final serial pass
   double serialSeconds = 0;     // in serial phases (one core busy)
