@@ -887,9 +887,10 @@ class Report:
             "the commands behind every figure are in those files and in `scripts/bench/bench.py`. The history of "
             "one-off measurements and the variants tried is in [benchmark_log.md](benchmark_log.md).",
             "",
-            "**Machine note:** this VM reports 2 cores. While these results were taken, other jobs were "
-            "running (the load average before each case is given), and two CPU-bound processes together took "
-            "about twice as long as one: wall time was close to CPU time, so parallel speedup hardly shows. "
+            "**Machine note:** this VM reports 2 cores. Some of these results were taken while other jobs were "
+            "running: the load average before each case is given, and a value near 2 means another CPU-bound "
+            "process shared the machine (session 8's 533 s in-memory simplification and 737 s run were such; "
+            "alone they took 410.6 s and 583.4 s, benchmark_log.md, session 10). "
             "The paper's times are from a single-threaded 2.16 GHz Intel Core Duo with 2 GB.",
             "",
             "## Targets of the issues",
