@@ -6,6 +6,8 @@
 #include <nlohmann/json.hpp>
 #include <fstream>
 #include <algorithm>
+#include <array>
+#include <utility>
 #include <cmath>
 #include <tbb/global_control.h>
 
@@ -195,57 +197,68 @@ TEST(Simplify, LockedVerticesMayLieOutsideTheDomain) {
   expectSeparates(volume, mesh);
 }
 
-// The slab-parallel phases give the same mesh for any thread count.
-TEST(Simplify, ParallelSlabsAreDeterministic) {
-  MemoryVolume volume = synthVolume(SynthShape::kVoronoi, {40, 14, 12}, 12);
-  const SurfaceMesh input = extractMidpointSurface(volume).mesh;
-  const DomainLabels domain = DomainLabels::fromVolume(volume);
-  SimplifyOptions options;
-  options.parallelMinTriangles = 0;
-  options.slabCells = 2;
-  auto run = [&](int threads) {
-    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, static_cast<size_t>(threads));
-    SurfaceMesh mesh = input;
-    const SimplifyResult result = simplifySurface(mesh, domain, options);
-    EXPECT_GT(result.stats.phases, 1);
-    EXPECT_GT(result.stats.deferred, 0);
-    return mesh;
-  };
-  const SurfaceMesh one = run(1);
-  const SurfaceMesh two = run(2);
+// Simplifies a copy of `input` with at most `threads` threads.
+std::pair<SurfaceMesh, SimplifyStats> simplifyWithThreads(const SurfaceMesh& input, const DomainLabels& domain,
+                                                         const SimplifyOptions& options, int threads) {
+  tbb::global_control limit(tbb::global_control::max_allowed_parallelism, static_cast<size_t>(threads));
+  SurfaceMesh mesh = input;
+  const SimplifyResult result = simplifySurface(mesh, domain, options);
+  return {std::move(mesh), result.stats};
+}
+
+void expectSameMesh(const SurfaceMesh& one, const SurfaceMesh& two) {
   EXPECT_EQ(one.vertices, two.vertices);
   EXPECT_EQ(one.triangles, two.triangles);
   EXPECT_EQ(one.triangleLabels, two.triangleLabels);
-  EXPECT_LT(one.triangles.size() * 5, input.triangles.size());
-  expectSeparates(volume, one);
+}
+
+// A 40 x 14 x 12 Voronoi, its midpoint surface and domain.
+struct SlabCase {
+  MemoryVolume volume = synthVolume(SynthShape::kVoronoi, {40, 14, 12}, 12);
+  SurfaceMesh input = extractMidpointSurface(volume).mesh;
+  DomainLabels domain = DomainLabels::fromVolume(volume);
+};
+
+// Simplifies with one and with two threads, expects the same mesh both times
+// and that it separates the voxels; returns it and both runs' stats.
+std::pair<SurfaceMesh, std::array<SimplifyStats, 2>> simplifyOnOneAndTwoThreads(SlabCase& c,
+                                                                               const SimplifyOptions& options) {
+  auto [one, oneStats] = simplifyWithThreads(c.input, c.domain, options, 1);
+  const auto [two, twoStats] = simplifyWithThreads(c.input, c.domain, options, 2);
+  expectSameMesh(one, two);
+  expectSeparates(c.volume, one);
+  return {std::move(one), {oneStats, twoStats}};
+}
+
+// The slab-parallel phases give the same mesh for any thread count.
+TEST(Simplify, ParallelSlabsAreDeterministic) {
+  SlabCase c;
+  SimplifyOptions options;
+  options.parallelMinTriangles = 0;
+  options.slabCells = 2;
+  const auto [mesh, stats] = simplifyOnOneAndTwoThreads(c, options);
+  for (const SimplifyStats& run : stats) {
+    EXPECT_GT(run.phases, 1);
+    EXPECT_GT(run.deferred, 0);
+  }
+  EXPECT_LT(mesh.triangles.size() * 5, c.input.triangles.size());
 }
 
 // A short longest axis gets narrower slabs (at least 3 cells) instead of too
 // few for the threads to share, or none: 40 voxels are about 22 index cells,
 // under four slabs of the default 6 cells.
 TEST(Simplify, ShortAxesGetNarrowerSlabs) {
-  MemoryVolume volume = synthVolume(SynthShape::kVoronoi, {40, 14, 12}, 12);
-  const SurfaceMesh input = extractMidpointSurface(volume).mesh;
-  const DomainLabels domain = DomainLabels::fromVolume(volume);
+  SlabCase c;
   SimplifyOptions options;
   options.parallelMinTriangles = 0;
   ASSERT_EQ(options.slabCells, 6);
-  auto run = [&](int threads) {
-    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, static_cast<size_t>(threads));
-    SurfaceMesh mesh = input;
-    const SimplifyResult result = simplifySurface(mesh, domain, options);
-    EXPECT_EQ(result.stats.slabCells, 3);
-    EXPECT_GT(result.stats.phases, 1);
-    return mesh;
-  };
-  const SurfaceMesh one = run(1);
-  const SurfaceMesh two = run(2);
-  EXPECT_EQ(one.vertices, two.vertices);
-  EXPECT_EQ(one.triangles, two.triangles);
-  expectSeparates(volume, one);
+  const auto [mesh, stats] = simplifyOnOneAndTwoThreads(c, options);
+  for (const SimplifyStats& run : stats) {
+    EXPECT_EQ(run.slabCells, 3);
+    EXPECT_GT(run.phases, 1);
+  }
   options.slabCells = 0;
-  SurfaceMesh serial = input;
-  EXPECT_EQ(simplifySurface(serial, domain, options).stats.slabCells, 0);
+  EXPECT_EQ(simplifyWithThreads(c.input, c.domain, options, 2).second.slabCells, 0);
 }
 
 TEST(Simplify, CommandLineWritesAVerifiedMesh) {
