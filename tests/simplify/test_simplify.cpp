@@ -287,6 +287,11 @@ TEST(Simplify, CommandLineWritesAVerifiedMesh) {
   EXPECT_EQ(simplifyReport["collapses_accepted"].get<int64_t>() * 2,
             midMesh.triangleCount() - outMesh.triangleCount());
   EXPECT_TRUE(simplifyReport["tests"].contains("triangle quality"));
+  // A small mesh runs serially: one phase, every collapse in it.
+  EXPECT_EQ(simplifyReport["slab_cells"].get<int>(), 0);
+  EXPECT_EQ(simplifyReport["serial_collapses"].get<int64_t>(), simplifyReport["collapses_accepted"].get<int64_t>());
+  EXPECT_LE(simplifyReport["sweep_collapses"].get<int64_t>(), simplifyReport["collapses_accepted"].get<int64_t>());
+  EXPECT_LE(simplifyReport["serial_seconds"].get<double>(), simplifyReport["seconds"].get<double>());
   const auto verified = testing::runCli("verify " + volume.string() + " " + out.string());
   EXPECT_EQ(verified.exitCode, 0) << verified.output;
   // A mesh that does not belong to the volume is an input error (exit 3).
