@@ -32,6 +32,7 @@ struct RunArguments {
   bool resume = false;
   double maxTime = 0;
   int64_t pauseAfterBatches = -1;
+  std::string pauseStage;
   std::string pauseMarker;
   int pauseRank = -1;
   int64_t finalPassMaxTriangles = -1;
@@ -108,6 +109,7 @@ void run(const RunArguments& arguments, GlobalOptions& global) {
   options.maxSeconds = arguments.maxTime;
   options.stopRequested = &stopRequested;
   options.pauseAfterBatches = arguments.pauseAfterBatches;
+  options.pauseStage = arguments.pauseStage;
   options.pauseMarker = arguments.pauseMarker;
   options.pauseRank = arguments.pauseRank;
   options.finalPassMaxTriangles = arguments.finalPassMaxTriangles;
@@ -149,6 +151,10 @@ void setup(CLI::App& app, GlobalOptions& global) {
                       "Testing: after N facet batches, create --debug-pause-marker and wait (for kill -9)")
       ->group("");
   command->add_option("--debug-pause-marker", arguments->pauseMarker, "Testing: marker file")->group("");
+  command->add_option("--debug-pause-stage", arguments->pauseStage,
+                      "Testing: count only this stage's unit boundaries toward the pause")
+      ->check(CLI::IsMember({"volume", "facets", "glue", "blocks"}))
+      ->group("");
   command->add_option("--debug-pause-rank", arguments->pauseRank, "Testing: only this MPI rank pauses")->group("");
   command->add_option("--debug-final-pass-max-triangles", arguments->finalPassMaxTriangles,
                       "Testing: block path surfaces above this many triangles skip the final whole-surface pass")

@@ -318,8 +318,8 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
   };
   const int64_t memoryLimit = memoryLimitBytes(config);
 
-  auto checkpoint = [&, batches = int64_t{0}]() mutable {
-    ++batches;
+  auto checkpoint = [&, batches = int64_t{0}](const char* stage) mutable {
+    if (options.pauseStage.empty() || options.pauseStage == stage) ++batches;
     const bool pauseHere = options.pauseRank < 0 || options.pauseRank == cluster.rank();
     if (options.pauseAfterBatches >= 0 && batches == options.pauseAfterBatches && pauseHere) {
       std::ofstream(options.pauseMarker) << getpid() << '\n';
@@ -365,7 +365,7 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
         // writes the volume from them below.
         InterpolateOptions unitOptions = interpolateOptionsFromConfig(config);
         const auto unitsStart = Clock::now();
-        const UnitRunStats units = runGapUnits(cluster, *input, work, gaps, unitOptions, [&] { checkpoint(); });
+        const UnitRunStats units = runGapUnits(cluster, *input, work, gaps, unitOptions, [&] { checkpoint("volume"); });
         result.unitsRun += units.here.unitsHere;
         details["gap_units"] = {{"units", units.units},
                                 {"rank0_units", units.here.unitsHere},
@@ -405,7 +405,7 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
         manifest.markDone("volume", report["stages"][stage]);
         for (const GapUnit& gap : gaps) fs::remove(gapUnitPath(work, gap), error);
       }
-      checkpoint();
+      checkpoint("volume");
     } else if (coordinator) {
       report["stages"][interpolated ? "interpolate" : "ingest"] = manifest.units()["volume"];
     }
@@ -484,7 +484,7 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
   facetOptions.simplify = simplify && config.getBool("simplify.per_facet");
   facetOptions.simplifyOptions = simplifyOptions;
   // One count of unit boundaries (the store drops the pages it wrote itself).
-  facetOptions.checkpoint = [&] { checkpoint(); };
+  facetOptions.checkpoint = [&] { checkpoint("facets"); };
   auto facetDetails = [&](const FacetStageStats& facetStats) {
     return json{{"facets", facetStats.facets},
                 {"facets_from_store", facetStats.facetsFromStore},
@@ -551,7 +551,7 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
         std::iota(pending.begin(), pending.end(), int64_t{0});
       }
       const UnitRunStats ran = runFacetUnits(cluster, *volume, index, units, pending, work, facetOptions,
-                                             [&] { checkpoint(); });
+                                             [&] { checkpoint("facets"); });
       result.unitsRun += ran.here.unitsHere;
       if (!coordinator || shareRun) {
         spdlog::info("rank {}: {} facet unit(s) in {:.2f} s (busy {:.2f} s)", cluster.rank(), ran.here.unitsHere,
@@ -673,7 +673,7 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
                      built.seconds);
         stageReport("glue", built.seconds, details);
         manifest.markDone("block_store", report["stages"]["glue"]);
-        checkpoint();
+        checkpoint("glue");
       } else {
         report["stages"]["glue"] = manifest.units()["block_store"];
       }
@@ -754,7 +754,7 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
         BlockStageOptions stageOptions;
         stageOptions.plan = blockPlan;
         stageOptions.simplifyOptions = simplifyOptions;
-        stageOptions.checkpoint = [&] { checkpoint(); };
+        stageOptions.checkpoint = [&] { checkpoint("blocks"); };
         const BlockPassStats passes =
             runBlockPasses(*volume, blocks, stageOptions, progress, [&](const BlockResult& block) {
               const std::string name = round == 0 ? fmt::format("block {}.{}", block.pass, block.block)

@@ -224,13 +224,24 @@ TEST_F(RunCli, MpiRankKilledMidRunThenResumeGivesTheSingleProcessOutputs) {
   ASSERT_EQ(runCli("-q run " + config("reference").string() + " --set simplify.chunk_layers=1").exitCode, 0);
   const fs::path crashed = config("killed");
   const fs::path marker = scratch / "paused", finished = scratch / "mpirun.rc";
-  // Rank 1 pauses after three unit boundaries and writes its pid; kill -9
-  // it: mpirun then ends the job.
+  // Rank 1 pauses after three facet units and writes its pid; kill -9 it:
+  // mpirun then ends the job. (Counting the interpolation's gap units too, a
+  // slow start could pause it before the facet stage, which then never came.)
   const std::string background = "(" + mpirun(3) + " " + GRAINMESH_CLI + " -q --no-progress run " + crashed.string() +
-                                 " --set simplify.chunk_layers=1 --debug-pause-after-batches 3 --debug-pause-rank 1"
+                                 " --set simplify.chunk_layers=1 --debug-pause-after-batches 3 --debug-pause-stage facets --debug-pause-rank 1"
                                  " --debug-pause-marker " +
                                  marker.string() + " >/dev/null 2>&1; echo $? > " + finished.string() + ") &";
   ASSERT_EQ(std::system(background.c_str()), 0);
+  // Should an assertion below fail, the paused rank must not outlive the test
+  // (it would hold ctest's output pipe open until the timeout).
+  struct KillPausedRank {
+    fs::path marker, finished;
+    ~KillPausedRank() {
+      if (fs::exists(marker) && !fs::exists(finished)) {
+        [[maybe_unused]] const int rc = std::system(("kill -9 $(cat " + marker.string() + ") 2>/dev/null").c_str());
+      }
+    }
+  } killPausedRank{marker, finished};
   for (int i = 0; i < 900 && !fs::exists(marker); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(100));
   ASSERT_TRUE(fs::exists(marker));
   // The other ranks go on with the facet units meanwhile (rank 0 then waits

@@ -29,11 +29,15 @@ struct RunOptions {
   double maxSeconds = 0;
   // Set (e.g. by a signal handler) to stop at the next unit boundary.
   const std::atomic<bool>* stopRequested = nullptr;
-  // Tests of crash safety: after this many facet batches, create
-  // `pauseMarker` and wait forever (for a kill -9). Negative: never.
+  // Tests of crash safety: after this many unit boundaries (gap units, facet
+  // batches, the glue, blocks; see pauseStage), create `pauseMarker` and wait
+  // forever (for a kill -9). Negative: never.
   int64_t pauseAfterBatches = -1;
   std::filesystem::path pauseMarker;
   int pauseRank = -1;  // distributed runs: only this rank pauses (-1: any)
+  // Only the unit boundaries of this stage count toward pauseAfterBatches
+  // ("volume", "facets", "glue" or "blocks"; empty: every stage's).
+  std::string pauseStage;
   // Tests of the block rounds: a surface of more triangles than this counts
   // as too large for the final whole-surface pass (negative: the budget decides).
   int64_t finalPassMaxTriangles = -1;
