@@ -230,7 +230,7 @@ TEST_F(RunCli, MpiRankKilledMidRunThenResumeGivesTheSingleProcessOutputs) {
   const std::string background = "(" + mpirun(3) + " " + GRAINMESH_CLI + " -q --no-progress run " + crashed.string() +
                                  " --set simplify.chunk_layers=1 --debug-pause-after-batches 3 --debug-pause-stage facets --debug-pause-rank 1"
                                  " --debug-pause-marker " +
-                                 marker.string() + " >/dev/null 2>&1; echo $? > " + finished.string() + ") &";
+                                 marker.string() + " >/dev/null 2>&1; echo $? > " + finished.string() + ") >/dev/null 2>&1 &";
   ASSERT_EQ(std::system(background.c_str()), 0);
   // Should an assertion below fail, the paused rank must not outlive the test
   // (it would hold ctest's output pipe open until the timeout).
