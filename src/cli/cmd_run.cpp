@@ -148,7 +148,8 @@ void setup(CLI::App& app, GlobalOptions& global) {
   command->add_option("--max-time", arguments->maxTime,
                       "Stop at the next unit boundary after this many seconds (exit code 5; --resume continues)");
   command->add_option("--debug-pause-after-batches", arguments->pauseAfterBatches,
-                      "Testing: after N facet batches, create --debug-pause-marker and wait (for kill -9)")
+                      "Testing: after N unit boundaries (see --debug-pause-stage), create --debug-pause-marker "
+                      "and wait (for kill -9)")
       ->group("");
   command->add_option("--debug-pause-marker", arguments->pauseMarker, "Testing: marker file")->group("");
   command->add_option("--debug-pause-stage", arguments->pauseStage,

@@ -102,8 +102,6 @@ void checkWritable(const std::filesystem::path& path, const SurfaceMesh& mesh) {
   }
 }
 
-// Distinct positions among the vertices that triangles use: what the reader
-// must find again after merging points.
 // Sorts `points` (coordinates with -0 folded into +0) and counts the distinct
 // ones: sorted rather than hashed, which costs only the points themselves.
 template <class Point>
@@ -114,6 +112,8 @@ int64_t distinctCount(std::vector<Point>& points) {
   return std::unique(points.begin(), points.end()) - points.begin();
 }
 
+// Distinct positions among the vertices that triangles use: what the reader
+// must find again after merging points.
 int64_t distinctUsedPositions(const SurfaceMesh& mesh) {
   std::vector<bool> used(mesh.vertices.size(), false);
   for (const auto& triangle : mesh.triangles)

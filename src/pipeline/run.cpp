@@ -335,10 +335,12 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
     }
   };
   json report = {{"config_fingerprint", fingerprint}, {"stages", json::object()}};
-  auto stageReport = [&](const std::string& name, double seconds, json details) {
+  // Stores the stage's report entry (with its seconds and peak) and returns
+  // it: the manifest keeps the same entry, so a resumed run's report has it.
+  auto stageReport = [&](const std::string& name, double seconds, json details) -> const json& {
     details["seconds"] = seconds;
     details["peak_memory_bytes"] = peakResidentBytes();
-    report["stages"][name] = std::move(details);
+    return report["stages"][name] = std::move(details);
   };
 
   // 1. The full label volume: interpolated when slices are missing.
@@ -399,10 +401,7 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
         writer->commit();
       }
       if (coordinator) {
-        const std::string stage = interpolated ? "interpolate" : "ingest";
-        stageReport(stage, since(stageStart), details);
-        // With its seconds and peak, so a resumed run's report still has them.
-        manifest.markDone("volume", report["stages"][stage]);
+        manifest.markDone("volume", stageReport(interpolated ? "interpolate" : "ingest", since(stageStart), details));
         for (const GapUnit& gap : gaps) fs::remove(gapUnitPath(work, gap), error);
       }
       checkpoint("volume");
@@ -580,8 +579,7 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
       details["import_seconds"] = since(importStart);
       spdlog::info("facets: {} units over {} ranks, {} midpoint -> {} triangles in {:.2f} s", ran.units,
                    cluster.size(), facetStats.midpointTriangles, facetStats.outputTriangles, facetStats.seconds);
-      stageReport("facets", facetStats.seconds, details);
-      manifest.markDone("facets", report["stages"]["facets"]);
+      manifest.markDone("facets", stageReport("facets", facetStats.seconds, details));
     }
     if (!coordinator) {  // the facet stage was done before: the rest is rank 0's
       result.complete = false;
@@ -600,8 +598,7 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
       details["units_imported"] = imported.units;
       spdlog::info("facets: {} midpoint -> {} triangles ({} hooks) in {} batches, {:.2f} s", facetStats.midpointTriangles,
                    facetStats.outputTriangles, facetStats.hookTriangles, facetStats.batches, facetStats.seconds);
-      stageReport("facets", facetStats.seconds, details);
-      manifest.markDone("facets", report["stages"]["facets"]);
+      manifest.markDone("facets", stageReport("facets", facetStats.seconds, details));
     } else {
       report["stages"]["facets"] = manifest.units()["facets"];
     }
@@ -671,8 +668,7 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
         spdlog::info("glue: {} facets, {} triangles into the block store ({} cells of {} voxels) in {:.2f} s",
                      built.facets, built.triangles, buildOptions.layout.cellCount(), buildOptions.layout.cellVoxels,
                      built.seconds);
-        stageReport("glue", built.seconds, details);
-        manifest.markDone("block_store", report["stages"]["glue"]);
+        manifest.markDone("block_store", stageReport("glue", built.seconds, details));
         checkpoint("glue");
       } else {
         report["stages"]["glue"] = manifest.units()["block_store"];

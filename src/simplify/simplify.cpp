@@ -1364,25 +1364,24 @@ SimplifyResult simplifySurface(SurfaceMesh& surface, const DomainLabels& domain,
     return static_cast<int>(
         std::max<int64_t>(std::min<int64_t>(options.slabCells, narrowed), std::min(options.slabCells, kMinWidth)));
   };
-  auto sliceable = [&](int axis) {
-    const int width = slabWidth(axis);
-    return width > 0 && shared.index.cells()[static_cast<size_t>(axis)] >= 4 * width;
+  const int width = slabWidth(axes[0]), crossWidth = slabWidth(axes[1]);
+  auto sliceable = [&](int axis, int axisWidth) {
+    return axisWidth > 0 && shared.index.cells()[static_cast<size_t>(axis)] >= 4 * axisWidth;
   };
-  const bool parallel =
-      sliceable(axes[0]) && options.targetTriangles == 0 && stats.inputTriangles >= options.parallelMinTriangles;
-  const bool crossRound = parallel && options.crossSlabRound && sliceable(axes[1]);
-  if (parallel) stats.slabCells = slabWidth(axes[0]);
+  const bool parallel = sliceable(axes[0], width) && options.targetTriangles == 0 &&
+                        stats.inputTriangles >= options.parallelMinTriangles;
+  const bool crossRound = parallel && options.crossSlabRound && sliceable(axes[1], crossWidth);
+  if (parallel) stats.slabCells = width;
   auto runSchedule = [&] {
     if (parallel) {
-      const int width = slabWidth(axes[0]);
       for (int round = 0; round < 2; ++round) {
         const int shift = round == 0 ? 0 : width / 2;
         runPhase(axes[0], width, shift, 0);
         runPhase(axes[0], width, shift, 1);
       }
       if (crossRound) {
-        runPhase(axes[1], slabWidth(axes[1]), 0, 0);
-        runPhase(axes[1], slabWidth(axes[1]), 0, 1);
+        runPhase(axes[1], crossWidth, 0, 0);
+        runPhase(axes[1], crossWidth, 0, 1);
       }
     }
     runPhase(axes[0], 0, 0, 0);
