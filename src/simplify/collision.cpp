@@ -9,6 +9,7 @@
 #include <limits>
 #include <atomic>
 #include <cstdio>
+#include <cstdlib>
 
 #include "grainmesh/errors.hpp"
 #include "grainmesh/extract/tet_domain.hpp"
@@ -285,29 +286,6 @@ constexpr uint8_t kEdgesKnown = 0x40;
 constexpr uint8_t kUnknownCode = 0x80;
 constexpr double kEps = std::numeric_limits<double>::epsilon() / 2;
 
-// terms: det and bound of the triangle's plane (0, 1) and of edge plane e (2 + 2e, 3 + 2e).
-uint8_t planeCode(const PlaneFilter& plane, const Vec3& p, std::array<double, 8>& terms) {
-  plane.evaluate(p, terms[0], terms[1]);
-  const int side = PlaneFilter::signOf(terms[0], terms[1]);
-  return side > 0 ? kAbovePlane : (side < 0 ? kBelowPlane : 0);
-}
-uint8_t edgeCode(const TriangleFilter& filter, const Vec3& p, std::array<double, 8>& terms) {
-  uint8_t code = kEdgesKnown;
-  for (int e = 0; e < 3; ++e) {
-    const int inside = filter.insideSign(e);
-    const size_t k = static_cast<size_t>(2 + 2 * e);
-    if (inside == 0) {
-      terms[k] = 0;
-      terms[k + 1] = std::numeric_limits<double>::infinity();
-      continue;
-    }
-    filter.edgePlane(e).evaluate(p, terms[k], terms[k + 1]);
-    const int s = PlaneFilter::signOf(terms[k], terms[k + 1]);
-    if (s != 0 && s != inside) code |= static_cast<uint8_t>(kOutsideEdge0 << e);
-  }
-  return code;
-}
-
 // Every interior element of a cube is spanned by corners of one label: when
 // each label's corners share a cull bit, none can meet the triangle.
 bool labelGroupsCulled(const int32_t labels[8], const uint8_t code[8]) {
@@ -381,6 +359,56 @@ Contact crossingContact(const TriangleFilter& filter, const std::array<double, 8
   return Contact::kUnknown;
 }
 
+// A plane filter's determinant and bound over the vertex grid of a box are
+// sums of one term per axis: normal[a] * w and coefficient[a] * |w| with
+// w = coordinate - origin[a]. Summed in evaluate's order, they give exactly
+// its values, for a few additions per vertex.
+struct SeparablePlane {
+  const double* det[3];
+  const double* bound[3];
+  void evaluate(int64_t ix, int64_t iy, int64_t iz, double& d, double& b) const {
+    d = det[0][ix] + det[1][iy] + det[2][iz];
+    b = PlaneFilter::kBound * (bound[0][ix] + bound[1][iy] + bound[2][iz]);
+  }
+};
+
+// Fills 2 * (counts[0] + counts[1] + counts[2]) doubles at `out`.
+SeparablePlane separablePlane(const PlaneFilter& plane, const double* const coords[3], const int64_t counts[3],
+                              double* out) {
+  SeparablePlane terms{};
+  for (int axis = 0; axis < 3; ++axis) {
+    const double origin = plane.origin()[axis], normal = plane.normal()[axis];
+    const double coefficient = plane.coefficients()[axis];
+    terms.det[axis] = out;
+    terms.bound[axis] = out + counts[axis];
+    for (int64_t i = 0; i < counts[axis]; ++i) {
+      const double w = coords[axis][i] - origin;
+      out[i] = normal * w;
+      out[counts[axis] + i] = coefficient * std::fabs(w);
+    }
+    out += 2 * counts[axis];
+  }
+  return terms;
+}
+
+uint8_t edgeCode(const TriangleFilter& filter, const SeparablePlane edgeTerms[3], int64_t ix, int64_t iy, int64_t iz,
+                 std::array<double, 8>& terms) {
+  uint8_t code = kEdgesKnown;
+  for (int e = 0; e < 3; ++e) {
+    const int inside = filter.insideSign(e);
+    const size_t k = static_cast<size_t>(2 + 2 * e);
+    if (inside == 0) {
+      terms[k] = 0;
+      terms[k + 1] = std::numeric_limits<double>::infinity();
+      continue;
+    }
+    edgeTerms[e].evaluate(ix, iy, iz, terms[k], terms[k + 1]);
+    const int s = PlaneFilter::signOf(terms[k], terms[k + 1]);
+    if (s != 0 && s != inside) code |= static_cast<uint8_t>(kOutsideEdge0 << e);
+  }
+  return code;
+}
+
 }  // namespace
 
 bool triangleMeetsInteriorElement(const DomainLabels& domain, const Vec3& a, const Vec3& b, const Vec3& c,
@@ -393,46 +421,62 @@ bool triangleMeetsInteriorElement(const DomainLabels& domain, const Vec3& a, con
     ++scratch.counters.refusedOutside;
     return true;
   }
-  // The plane first; the edge planes (three square roots) when a cube needs them.
+  // The vertex grid of the range: per-axis coordinates, then the separable
+  // terms of the triangle's plane and (built when a cube needs them) of its
+  // three edge planes.
+  const int64_t counts[3] = {range.hi[0] - range.lo[0] + 2, range.hi[1] - range.lo[1] + 2,
+                             range.hi[2] - range.lo[2] + 2};
+  const int64_t nvx = counts[0], nvy = counts[1];
+  const int64_t axisTotal = counts[0] + counts[1] + counts[2];
+  if (scratch.axisTerms.size() < static_cast<size_t>(9 * axisTotal)) {
+    scratch.axisTerms.resize(static_cast<size_t>(9 * axisTotal));
+  }
+  double* const axisData = scratch.axisTerms.data();
+  const double* coords[3] = {axisData, axisData + counts[0], axisData + counts[0] + counts[1]};
+  for (int axis = 0; axis < 3; ++axis) {
+    double* out = axisData + (coords[axis] - axisData);
+    for (int64_t i = 0; i < counts[axis]; ++i) out[i] = domain.coordinate(axis, range.lo[axis] + i);
+  }
   const PlaneFilter plane(a, b, c);
+  const SeparablePlane planeTerms = separablePlane(plane, coords, counts, axisData + axisTotal);
   TriangleFilter filter;
+  SeparablePlane edgeTerms[3]{};
   bool edgesBuilt = false;
-  // Codes of the domain vertices of the range, computed when a cube needs them.
-  const int64_t nvx = range.hi[0] - range.lo[0] + 2, nvy = range.hi[1] - range.lo[1] + 2,
-                nvz = range.hi[2] - range.lo[2] + 2;
-  const size_t vertexCount = static_cast<size_t>(nvx * nvy * nvz);
-  scratch.codes.assign(vertexCount, kUnknownCode);
-  if (scratch.points.size() < vertexCount) {
-    scratch.points.resize(vertexCount);
+  // Plane codes of every vertex of the range: cheaper in one tight loop than
+  // on demand per cube.
+  const size_t vertexCount = static_cast<size_t>(counts[0] * counts[1] * counts[2]);
+  if (scratch.codes.size() < vertexCount) {
+    scratch.codes.resize(vertexCount);
     scratch.terms.resize(vertexCount);
   }
+  {
+    size_t v = 0;
+    for (int64_t iz = 0; iz < counts[2]; ++iz) {
+      for (int64_t iy = 0; iy < counts[1]; ++iy) {
+        for (int64_t ix = 0; ix < counts[0]; ++ix, ++v) {
+          double det, bound;
+          planeTerms.evaluate(ix, iy, iz, det, bound);
+          scratch.terms[v][0] = det;
+          scratch.terms[v][1] = bound;
+          scratch.codes[v] = det > bound ? kAbovePlane : (-det > bound ? kBelowPlane : 0);
+        }
+      }
+    }
+  }
   const int64_t cornerOffset[8] = {0, 1, nvx, nvx + 1, nvx * nvy, nvx * nvy + 1, nvx * nvy + nvx, nvx * nvy + nvx + 1};
-  const auto& spacing = domain.header().spacing;
-  const Vec3 half{spacing[0] / 2, spacing[1] / 2, spacing[2] / 2};
   CollisionCounters& counters = scratch.counters;
   for (int64_t z = range.lo[2]; z <= range.hi[2]; ++z) {
     for (int64_t y = range.lo[1]; y <= range.hi[1]; ++y) {
       for (int64_t x = range.lo[0]; x <= range.hi[0]; ++x) {
-        // Cull cubes wholly on one side of the triangle's plane before
-        // touching their corners.
-        const Vec3 centre{domain.coordinate(0, x) + half[0], domain.coordinate(1, y) + half[1],
-                          domain.coordinate(2, z) + half[2]};
-        if (plane.boxSide(centre, half) != 0) continue;
-        const int64_t base = ((z - range.lo[2]) * nvy + (y - range.lo[1])) * nvx + (x - range.lo[0]);
-        size_t vertex[8];
+        const int64_t ix = x - range.lo[0], iy = y - range.lo[1], iz = z - range.lo[2];
+        const int64_t base = (iz * nvy + iy) * nvx + ix;
         uint8_t code[8];
         uint8_t cubeAll = kCullBits;
         for (int k = 0; k < 8; ++k) {
-          const size_t v = static_cast<size_t>(base + cornerOffset[k]);
-          vertex[k] = v;
-          if (scratch.codes[v] == kUnknownCode) {
-            const auto o = cubeCornerOffset(k);
-            scratch.points[v] = domain.vertexPosition(x + o[0], y + o[1], z + o[2]);
-            scratch.codes[v] = planeCode(plane, scratch.points[v], scratch.terms[v]);
-          }
-          code[k] = scratch.codes[v];
+          code[k] = scratch.codes[static_cast<size_t>(base + cornerOffset[k])];
           cubeAll &= code[k];
         }
+        // Wholly on one side of the triangle's plane.
         if (cubeAll != 0) continue;
         int32_t labels[8];
         cubeLabels(domain, x, y, z, labels);
@@ -440,18 +484,31 @@ bool triangleMeetsInteriorElement(const DomainLabels& domain, const Vec3& a, con
         // The plane does not decide: add the edge planes.
         if (!edgesBuilt) {
           filter = TriangleFilter(a, b, c);
+          for (int e = 0; e < 3; ++e) {
+            if (filter.insideSign(e) != 0) {
+              edgeTerms[e] = separablePlane(filter.edgePlane(e), coords, counts, axisData + (3 + 2 * e) * axisTotal);
+            }
+          }
           edgesBuilt = true;
         }
         cubeAll = kCullBits;
         for (int k = 0; k < 8; ++k) {
-          uint8_t& stored = scratch.codes[vertex[k]];
-          if (!(stored & kEdgesKnown)) stored |= edgeCode(filter, scratch.points[vertex[k]], scratch.terms[vertex[k]]);
+          const size_t v = static_cast<size_t>(base + cornerOffset[k]);
+          uint8_t& stored = scratch.codes[v];
+          if (!(stored & kEdgesKnown)) {
+            stored |= edgeCode(filter, edgeTerms, ix + (k & 1), iy + ((k >> 1) & 1), iz + ((k >> 2) & 1),
+                               scratch.terms[v]);
+          }
           code[k] = stored;
           cubeAll &= code[k];
         }
         if (cubeAll & kCullBits) continue;
         ++counters.cubes;
         if (labelGroupsCulled(labels, code)) continue;
+        Vec3 cubeCorners[8];
+        for (int k = 0; k < 8; ++k) {
+          cubeCorners[k] = {coords[0][ix + (k & 1)], coords[1][iy + ((k >> 1) & 1)], coords[2][iz + ((k >> 2) & 1)]};
+        }
         // Interior elements already tested in this cube (corner masks): the
         // five tetrahedra share faces and edges.
         uint8_t testedMasks[20];
@@ -485,8 +542,8 @@ bool triangleMeetsInteriorElement(const DomainLabels& domain, const Vec3& a, con
             const Vec3* points[4];
             const std::array<double, 8>* terms[4];
             for (int m = 0; m < count; ++m) {
-              points[m] = &scratch.points[vertex[members[m]]];
-              terms[m] = &scratch.terms[vertex[members[m]]];
+              points[m] = &cubeCorners[members[m]];
+              terms[m] = &scratch.terms[static_cast<size_t>(base + cornerOffset[members[m]])];
             }
             Vec3 groupLo, groupHi;
             boundingBox(std::span<const Vec3* const>(points, static_cast<size_t>(count)), groupLo, groupHi);

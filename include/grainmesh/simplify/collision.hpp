@@ -117,10 +117,12 @@ struct CollisionCounters {
 // Reusable buffers, one per thread.
 struct CollisionScratch {
   // Per domain vertex of the query's box: a code of certain sides (see
-  // collision.cpp), the point, and the plane determinants with error bounds.
+  // collision.cpp) and the plane determinants with error bounds.
   std::vector<uint8_t> codes;
-  std::vector<Vec3> points;
   std::vector<std::array<double, 8>> terms;
+  // Per axis of the box's vertex grid: coordinates and the plane
+  // determinants' separable terms (collision.cpp).
+  std::vector<double> axisTerms;
   CollisionCounters counters;
 };
 

@@ -64,6 +64,10 @@ class PlaneFilter {
     return 0;
   }
   const Vec3& normal() const { return normal_; }
+  const Vec3& origin() const { return origin_; }
+  // Per-axis factors of the bound: evaluate's bound is
+  // kBound * sum_a coefficients()[a] * |p[a] - origin()[a]|.
+  const Vec3& coefficients() const { return coefficient_; }
 
  private:
   Vec3 origin_{}, normal_{}, coefficient_{};
