@@ -136,7 +136,8 @@ bool boxesOverlap(const Vec3& lo0, const Vec3& hi0, const Vec3& lo1, const Vec3&
 
 }  // namespace
 
-DomainLabels::DomainLabels(const VolumeHeader& header, int64_t knownZBegin, int64_t knownZEnd) : header_(header) {
+DomainLabels::DomainLabels(const VolumeHeader& header, int64_t knownZBegin, int64_t knownZEnd)
+    : header_(header), sourceOrigin_(header.origin) {
   const Dims& d = header.dims;
   if (d.nx <= 0 || d.ny <= 0 || d.nz <= 0) {
     throw ConfigError(fmt::format("simplify: empty domain {} x {} x {}", d.nx, d.ny, d.nz));
@@ -208,6 +209,7 @@ DomainLabels DomainLabels::fromVolumeBox(VolumeReader& volume, const std::array<
   const std::array<int64_t, 3> size{header.dims.nx, header.dims.ny, header.dims.nz};
   DomainLabels domain(header);
   domain.volumeOffset_ = begin;
+  domain.sourceOrigin_ = full.origin;
   // A cube needs all eight corners: the box's own voxels, or the void padding
   // where the box reaches the volume's faces.
   for (int a = 0; a < 3; ++a) {
@@ -240,6 +242,7 @@ DomainLabels DomainLabels::crop(const std::array<int64_t, 3>& begin, const std::
   const std::array<int64_t, 3> size{header.dims.nx, header.dims.ny, header.dims.nz};
   DomainLabels domain(header);
   for (int a = 0; a < 3; ++a) domain.volumeOffset_[a] = volumeOffset_[a] + begin[a];
+  domain.sourceOrigin_ = sourceOrigin_;
   for (int a = 0; a < 3; ++a) {
     // Inside: the box's own cubes; at a face of this domain: its state there.
     domain.cubeBegin_[a] = std::max(cubeBegin_[a], begin[a] == 0 ? int64_t{-1} : begin[a]) - begin[a];

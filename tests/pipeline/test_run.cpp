@@ -95,6 +95,51 @@ TEST_F(RunCli, PerFacetAndInMemorySimplificationAgreeWithinFivePercent) {
   EXPECT_TRUE(readJson(scratch / "whole" / "report.json")["stages"]["verify"]["passed"].get<bool>());
 }
 
+// Spacings such as 0.3 or 0.11 round differently in a piece of the volume
+// than in the whole: the per-facet and block stages once judged triangles
+// against voxel centres an ulp off and left voxels on the wrong side (the
+// ferrite EBSD sections, spacing 0.4 x 0.4 x 0.12, failed verification).
+TEST_F(RunCli, AnisotropicSpacingRunsVerifyPerFacetAndByBlocks) {
+  const auto synth = runCli("-q synth voronoi --size 28x24x13 --grains 30 --keep-every 4 --seed 5 --spacing "
+                            "0.3,0.7,0.11 -o " + (scratch / "in.h5").string());
+  ASSERT_EQ(synth.exitCode, 0) << synth.output;
+  for (const auto& [name, extra] : std::vector<std::pair<std::string, std::string>>{
+           {"spaced", ""}, {"spaced_blocks", "block_voxels = 8\n"}}) {
+    const auto result = runCli("-q run " + config(name, extra).string() +
+                               (extra.empty() ? " --set output.glued_ply=true" : ""));
+    ASSERT_EQ(result.exitCode, 0) << name << ": " << result.output;
+    const nlohmann::json report = readJson(scratch / name / "report.json");
+    EXPECT_EQ(report["stages"]["verify"]["violations"], 0) << name;
+    EXPECT_EQ(report["stages"]["verify"]["intersecting_pairs"], 0) << name;
+    // The glued per-facet surface, before the whole-surface pass, too (the
+    // block path never holds it whole, so it writes none).
+    if (!extra.empty()) continue;
+    const auto glued = runCli("verify " + (scratch / name / "interpolated.h5").string() + " " +
+                              (scratch / name / "glued.ply").string());
+    EXPECT_EQ(glued.exitCode, 0) << name << ": " << glued.output;
+  }
+}
+
+// The case that found it: the real ferrite EBSD sections (spacing 0.4 x 0.4 x
+// 0.12), every 5th slice kept and interpolated, through the whole run.
+TEST_F(RunCli, FerriteSectionsRunVerifies) {
+  const auto path = testing::sharedDataFile("ferrite_ebsd.h5");
+  if (path.empty()) GTEST_SKIP() << "shared data folder absent";
+  const fs::path interpolated = scratch / "ferrite.i.h5";
+  const auto interpolate = runCli("-q interpolate " + path.string() + " -o " + interpolated.string() +
+                                  " --keep-every 5 --optical gradient");
+  ASSERT_EQ(interpolate.exitCode, 0) << interpolate.output;
+  const fs::path configPath = scratch / "ferrite.toml";
+  std::ofstream(configPath) << "version = 1\n[input]\npath = \"" << interpolated.string() << "\"\n[output]\nfolder = \""
+                            << (scratch / "ferrite").string() << "\"\n";
+  const auto result = runCli("-q run " + configPath.string());
+  ASSERT_EQ(result.exitCode, 0) << result.output;
+  const nlohmann::json report = readJson(scratch / "ferrite" / "report.json");
+  EXPECT_EQ(report["stages"]["verify"]["violations"], 0);
+  EXPECT_EQ(report["stages"]["verify"]["intersecting_pairs"], 0);
+  EXPECT_LT(report["output_triangles"].get<int64_t>() * 10, report["midpoint_triangles"].get<int64_t>());
+}
+
 TEST_F(RunCli, TiledFacetStageGivesTheWholeSliceOutputsByteForByte) {
   ASSERT_EQ(runCli("-q run " + config("whole").string()).exitCode, 0);
   const auto tiled = runCli("-q run " + config("tiled", "facet_tile_voxels = 8\n").string());

@@ -122,6 +122,36 @@ TEST(DomainLabels, CropEqualsTheBoxReadFromTheVolumeAndKeepsUnknownFaces) {
   EXPECT_THROW(window.crop({0, 0, 0}, {6, 4, 2}), ConfigError);
 }
 
+// Pieces of a volume must have bit-identical domain vertices: with spacing
+// 0.4, origin + 0.4 * begin + 0.4 * i is not origin + 0.4 * (begin + i), and
+// the exact tests then judged triangles against voxel centres an ulp away
+// from the real ones (27 voxels on the wrong side of the per-facet surface of
+// the ferrite EBSD sections, spacing 0.4 x 0.4 x 0.12).
+TEST(DomainLabels, PiecesHaveTheWholeDomainsVertexCoordinatesBitForBit) {
+  MemoryVolume volume = makeVolume(37, 23, 29, std::vector<int32_t>(37 * 23 * 29, 1));
+  VolumeHeader header = volume.header();
+  header.spacing = {0.4, 0.7, 0.12};
+  header.origin = {0.3, -1.7, 0.1};
+  MemoryVolume spaced(header);
+  spaced.labels() = volume.labels();
+  const DomainLabels whole = domainOf(spaced);
+  const std::array<int64_t, 3> begin{7, 13, 19}, end{37, 23, 29};
+  const DomainLabels read = DomainLabels::fromVolumeBox(spaced, begin, end);
+  const DomainLabels cropped = whole.crop(begin, end);
+  const DomainLabels cropOfCrop = read.crop({3, 1, 2}, {30, 10, 10});
+  const std::array<int64_t, 3> counts{37, 23, 29};
+  for (int axis = 0; axis < 3; ++axis) {
+    for (int64_t i = -1; i + begin[axis] <= counts[axis]; ++i) {
+      const double expected = header.origin[axis] + header.spacing[axis] * static_cast<double>(i + begin[axis]);
+      ASSERT_EQ(read.coordinate(axis, i), expected) << "axis " << axis << " index " << i;
+      ASSERT_EQ(cropped.coordinate(axis, i), expected) << "axis " << axis << " index " << i;
+      ASSERT_EQ(whole.coordinate(axis, i + begin[axis]), expected);
+    }
+  }
+  EXPECT_EQ(cropOfCrop.coordinate(0, 0), whole.coordinate(0, begin[0] + 3));
+  EXPECT_EQ(cropOfCrop.coordinate(2, 5), whole.coordinate(2, begin[2] + 2 + 5));
+}
+
 // The five-tetrahedra split alternates with the cube parity of the whole
 // volume, so a crop or block at an odd offset must keep the whole volume's
 // tetrahedra: every query inside it answers as the whole domain does (a

@@ -63,10 +63,8 @@ class DomainLabels {
 
   // Where voxel (0, 0, 0) sits in the volume the mesh was extracted from. The
   // five-tetrahedra split alternates with the cube's parity in that volume's
-  // indices (tet_domain.hpp), so a piece of it (a slice window, a crop, a
-  // block) must know its offset to have the extraction's tetrahedra.
-  // fromVolumeBox and crop set it; a window of slices sets it itself.
-  void setVolumeOffset(const std::array<int64_t, 3>& offset) { volumeOffset_ = offset; }
+  // indices (tet_domain.hpp), so a piece of it (a crop, a block) must know its
+  // offset to have the extraction's tetrahedra. fromVolumeBox and crop set it.
   const std::array<int64_t, 3>& volumeOffset() const { return volumeOffset_; }
   // Parity of the cube with min corner (x, y, z) (this domain's indices) in
   // the source volume: selects its tetrahedra (cubeTetrahedra).
@@ -78,9 +76,14 @@ class DomainLabels {
   const Dims& dims() const { return header_.dims; }
   // Voxel label with padding: each index may be -1..n (void outside).
   int32_t label(int64_t x, int64_t y, int64_t z) const { return labels_[offset(x, y, z)]; }
-  // World coordinate of domain vertex index i along `axis`.
+  // World coordinate of domain vertex index i along `axis`: computed in the
+  // source volume's indices, as extraction and the verifier compute voxel
+  // centres, so that every piece of a volume has bit-identical vertices.
+  // (origin + spacing * begin, then + spacing * i, rounds differently for
+  // spacings such as 0.4: the exact tests would then judge a triangle against
+  // voxel centres an ulp away from the real ones.)
   double coordinate(int axis, int64_t i) const {
-    return header_.origin[axis] + header_.spacing[axis] * static_cast<double>(i);
+    return sourceOrigin_[axis] + header_.spacing[axis] * static_cast<double>(i + volumeOffset_[axis]);
   }
   Vec3 vertexPosition(int64_t x, int64_t y, int64_t z) const {
     return {coordinate(0, x), coordinate(1, y), coordinate(2, z)};
@@ -104,6 +107,7 @@ class DomainLabels {
   int64_t strideY_ = 0, strideZ_ = 0;
   std::array<int64_t, 3> cubeBegin_{}, cubeEnd_{};
   std::array<int64_t, 3> volumeOffset_{};
+  Vec3 sourceOrigin_{};  // the source volume's origin (voxel 0 at volumeOffset 0)
 };
 
 // Work counters of the collision tests (summed over calls).
