@@ -398,7 +398,7 @@ class Report:
         self.target(6, "800x213x71 run: peak memory at most 1 GiB", "2 GB machine",
                     where + fmt_mib(timing["peak_rss_bytes"]), timing["peak_rss_bytes"] <= (1 << 30) if full else None)
         self.target(6, "800x213x71 run: verified, at least 10x fewer triangles", "10.3x",
-                    where + f"{reduction:.1f}x, {'PASS' if verify.get('passed') else 'FAIL or not run'}",
+                    where + f"{reduction:.1f}x, {verdict(verify)}",
                     ok and reduction >= 10 if full else None)
         # Per-facet + glue against the in-memory whole-surface result on the same input (the voronoi case).
         _, memory = self.case("voronoi")
@@ -654,7 +654,7 @@ class Report:
             rows.append([entry["file"], fmt_int(report.get("midpoint_triangles")),
                          fmt_int(report.get("output_triangles")), fmt_s(run["timing"]["wall_seconds"]),
                          fmt_mib(run["timing"]["peak_rss_bytes"]),
-                         "PASS" if verify.get("passed") else "FAIL or not run",
+                         verdict(verify),
                          ", ".join(f"{k.replace('_bytes', '')} {v / 1024:.0f} KiB"
                                    for k, v in (run.get("sizes") or {}).items())])
         self.section_heading("The whole pipeline on the real sections (every 5th slice, Potts with grey)", record)
