@@ -1055,10 +1055,13 @@ uint64_t spreadBits(uint64_t x) {  // 21 bits to every third of 63
   return x;
 }
 
+// In the source volume's voxel indices, not the piece's: a facet's or block's
+// order (and so its result) must not depend on where its crop was cut from
+// (the crop's own origin rounds differently for spacings such as 0.3).
 uint64_t mortonKey(const DomainLabels& domain, const Vec3& p) {
   uint64_t key = 0;
   for (int a = 0; a < 3; ++a) {
-    const double index = (p[a] - domain.header().origin[a]) / domain.header().spacing[a] + 1;
+    const double index = (p[a] - domain.sourceOrigin()[a]) / domain.header().spacing[a] + 1;
     const double q = std::clamp(std::floor(index * 2), 0.0, double{(1 << 21) - 1});
     key |= spreadBits(static_cast<uint64_t>(q)) << a;
   }

@@ -99,18 +99,24 @@ TEST_F(RunCli, PerFacetAndInMemorySimplificationAgreeWithinFivePercent) {
 // than in the whole: the per-facet and block stages once judged triangles
 // against voxel centres an ulp off and left voxels on the wrong side (the
 // ferrite EBSD sections, spacing 0.4 x 0.4 x 0.12, failed verification).
-TEST_F(RunCli, AnisotropicSpacingRunsVerifyPerFacetAndByBlocks) {
+TEST_F(RunCli, AnisotropicSpacingRunsVerifyPerFacetTiledAndByBlocks) {
   const auto synth = runCli("-q synth voronoi --size 28x24x13 --grains 30 --keep-every 4 --seed 5 --spacing "
                             "0.3,0.7,0.11 -o " + (scratch / "in.h5").string());
   ASSERT_EQ(synth.exitCode, 0) << synth.output;
   for (const auto& [name, extra] : std::vector<std::pair<std::string, std::string>>{
-           {"spaced", ""}, {"spaced_blocks", "block_voxels = 8\n"}}) {
+           {"spaced", ""}, {"spaced_blocks", "block_voxels = 8\n"}, {"spaced_tiled", "facet_tile_voxels = 6\n"}}) {
     const auto result = runCli("-q run " + config(name, extra).string() +
                                (extra.empty() ? " --set output.glued_ply=true" : ""));
     ASSERT_EQ(result.exitCode, 0) << name << ": " << result.output;
     const nlohmann::json report = readJson(scratch / name / "report.json");
     EXPECT_EQ(report["stages"]["verify"]["violations"], 0) << name;
     EXPECT_EQ(report["stages"]["verify"]["intersecting_pairs"], 0) << name;
+    // A facet's result depends on the facet alone, not on the crop of the
+    // volume it was simplified in (its order was once keyed on the crop's
+    // rounded origin).
+    if (name == "spaced_tiled") {
+      EXPECT_EQ(readBytes(scratch / name / "surface.ply"), readBytes(scratch / "spaced" / "surface.ply"));
+    }
     // The glued per-facet surface, before the whole-surface pass, too (the
     // block path never holds it whole, so it writes none).
     if (!extra.empty()) continue;

@@ -66,6 +66,9 @@ class DomainLabels {
   // indices (tet_domain.hpp), so a piece of it (a crop, a block) must know its
   // offset to have the extraction's tetrahedra. fromVolumeBox and crop set it.
   const std::array<int64_t, 3>& volumeOffset() const { return volumeOffset_; }
+  // The source volume's origin: coordinate(a, i) = sourceOrigin()[a] +
+  // spacing[a] * (i + volumeOffset()[a]).
+  const Vec3& sourceOrigin() const { return sourceOrigin_; }
   // Parity of the cube with min corner (x, y, z) (this domain's indices) in
   // the source volume: selects its tetrahedra (cubeTetrahedra).
   int cubeParity(int64_t x, int64_t y, int64_t z) const {
