@@ -255,6 +255,29 @@ int64_t MemoryPlan::totalBytes() const {
   return std::max(windowBytes + openFacetBytes, glueBytes + wholeDomainBytes);
 }
 
+SurfaceMesh glueRunFacets(const fs::path& folder, GlueStats* stats) {
+  const fs::path work = fs::exists(folder / "manifest.json") ? folder : folder / "work";
+  const fs::path manifestPath = work / "manifest.json";
+  if (!fs::exists(manifestPath)) {
+    throw InputError(fmt::format("{}: no work manifest (work/manifest.json); give the output folder of a "
+                                 "`grainmesh run` (e.g. one stopped with --stop-after facets)",
+                                 folder.string()));
+  }
+  Manifest manifest(manifestPath, "");
+  manifest.load();
+  if (!manifest.done("facets")) {
+    throw InputError(fmt::format("{}: the facet stage is not finished, so the store may lack facets; finish it "
+                                 "with `grainmesh run CONFIG --stop-after facets --resume`",
+                                 work.string()));
+  }
+  if (!fs::exists(work / "facets.lmdb")) {
+    throw InputError(fmt::format("{}: the manifest records the facet stage but facets.lmdb is missing",
+                                 work.string()));
+  }
+  const FacetStore store(work / "facets.lmdb");
+  return glueFacets(store, stats);
+}
+
 std::string configFingerprint(const Config& config) {
   std::istringstream toml(config.toToml());
   std::string line, section, kept;

@@ -146,6 +146,35 @@ TEST_F(RunCli, FerriteSectionsRunVerifies) {
   EXPECT_LT(report["output_triangles"].get<int64_t>() * 10, report["midpoint_triangles"].get<int64_t>());
 }
 
+// The glue stage alone on a stopped run's stored facets gives the run's own
+// glued surface; it refuses folders whose facet stage is not finished.
+TEST_F(RunCli, GlueCommandGluesAStoppedRunsFacetsAsTheRunDoes) {
+  ASSERT_EQ(runCli("-q run " + config("full").string() + " --set output.glued_ply=true").exitCode, 0);
+  ASSERT_EQ(runCli("-q run " + config("stopped").string() + " --stop-after facets").exitCode, 0);
+  const fs::path glued = scratch / "glued.ply";
+  const auto glue = runCli("-q glue " + (scratch / "stopped").string() + " -o " + glued.string());
+  ASSERT_EQ(glue.exitCode, 0) << glue.output;
+  EXPECT_EQ(readBytes(glued), readBytes(scratch / "full" / "glued.ply"));
+  const SurfaceMesh mesh = readPlyMesh(glued);
+  EXPECT_GT(mesh.triangles.size(), 1000u);
+  const auto verify = runCli("verify " + (scratch / "stopped" / "work" / "volume.h5").string() + " " + glued.string());
+  EXPECT_EQ(verify.exitCode, 0) << verify.output;
+  // The work folder itself works too.
+  const auto fromWork = runCli("-q glue " + (scratch / "stopped" / "work").string() + " -o " +
+                               (scratch / "glued2.ply").string());
+  ASSERT_EQ(fromWork.exitCode, 0) << fromWork.output;
+  EXPECT_EQ(readBytes(scratch / "glued2.ply"), readBytes(glued));
+
+  ASSERT_EQ(runCli("-q run " + config("volume_only").string() + " --stop-after volume").exitCode, 0);
+  const auto early = runCli("glue " + (scratch / "volume_only").string() + " -o " + (scratch / "x.ply").string());
+  EXPECT_EQ(early.exitCode, 3);
+  EXPECT_NE(early.output.find("facet stage is not finished"), std::string::npos) << early.output;
+  EXPECT_FALSE(fs::exists(scratch / "x.ply"));
+  const auto none = runCli("glue " + scratch.path().string() + " -o " + (scratch / "x.ply").string());
+  EXPECT_EQ(none.exitCode, 3);
+  EXPECT_NE(none.output.find("no work manifest"), std::string::npos) << none.output;
+}
+
 TEST_F(RunCli, TiledFacetStageGivesTheWholeSliceOutputsByteForByte) {
   ASSERT_EQ(runCli("-q run " + config("whole").string()).exitCode, 0);
   const auto tiled = runCli("-q run " + config("tiled", "facet_tile_voxels = 8\n").string());

@@ -16,7 +16,9 @@
 #include <filesystem>
 #include <string>
 
+#include "grainmesh/mesh/surface_mesh.hpp"
 #include "grainmesh/pipeline/config.hpp"
+#include "grainmesh/pipeline/facet_stage.hpp"
 #include "grainmesh/util/progress.hpp"
 
 namespace grainmesh {
@@ -87,5 +89,13 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
 // Fingerprint of the settings that determine the outputs (every section but
 // [resources], [log], [output] and [verify]): a resumed run must match it.
 std::string configFingerprint(const Config& config);
+
+// `grainmesh glue`: the glue stage alone on a run's stored facets. `folder`
+// is a run's output folder (its work/ is used) or the work folder itself.
+// Joins every facet of work/facets.lmdb through the hooks' shared vertices
+// (glueFacets), in memory. Throws InputError when the folder holds no work
+// manifest, or its facet stage is not finished (a store missing facets
+// would glue into a surface with holes).
+SurfaceMesh glueRunFacets(const std::filesystem::path& folder, GlueStats* stats = nullptr);
 
 }  // namespace grainmesh
