@@ -289,20 +289,57 @@ constexpr uint8_t kEdgesKnown = 0x40;
 constexpr uint8_t kUnknownCode = 0x80;
 constexpr double kEps = std::numeric_limits<double>::epsilon() / 2;
 
+// The corners of a cube grouped by label: one corner mask (bit k = corner k)
+// per label, ascending by lowest corner.
+struct CornerClasses {
+  uint8_t mask[8];
+  int count = 0;
+};
+CornerClasses cornerClasses(const int32_t labels[8]) {
+  CornerClasses classes;
+  for (int i = 0; i < 8; ++i) {
+    unsigned same = 0;
+    for (int j = 0; j < 8; ++j) same |= static_cast<unsigned>(labels[j] == labels[i]) << j;
+    // Corner i starts a class when no lower corner has its label.
+    if ((same & ((1u << i) - 1)) == 0) classes.mask[classes.count++] = static_cast<uint8_t>(same);
+  }
+  return classes;
+}
+
+// Byte k of kByteMask[m] is 0xff where bit k of m is set.
+constexpr std::array<uint64_t, 256> makeByteMasks() {
+  std::array<uint64_t, 256> masks{};
+  for (unsigned m = 0; m < 256; ++m) {
+    for (unsigned k = 0; k < 8; ++k) {
+      if (m & (1u << k)) masks[m] |= uint64_t{0xff} << (8 * k);
+    }
+  }
+  return masks;
+}
+constexpr std::array<uint64_t, 256> kByteMask = makeByteMasks();
+
+// The eight corner codes of a cube, corner k in byte k.
+uint64_t packCodes(const uint8_t code[8]) {
+  uint64_t packed = 0;
+  for (int k = 0; k < 8; ++k) packed |= uint64_t{code[k]} << (8 * k);
+  return packed;
+}
+
+// The corners of `mask` share a cull bit: the simplex they span lies
+// strictly beyond one plane and misses the triangle.
+bool shareCullBit(uint64_t packedCodes, uint8_t mask) {
+  uint64_t all = packedCodes | ~kByteMask[mask];
+  all &= all >> 32;
+  all &= all >> 16;
+  all &= all >> 8;
+  return (all & kCullBits) != 0;
+}
+
 // Every interior element of a cube is spanned by corners of one label: when
 // each label's corners share a cull bit, none can meet the triangle.
-bool labelGroupsCulled(const int32_t labels[8], const uint8_t code[8]) {
-  bool grouped[8] = {false, false, false, false, false, false, false, false};
-  for (int i = 0; i < 8; ++i) {
-    if (grouped[i]) continue;
-    uint8_t all = code[i];
-    for (int j = i + 1; j < 8; ++j) {
-      if (!grouped[j] && labels[j] == labels[i]) {
-        grouped[j] = true;
-        all &= code[j];
-      }
-    }
-    if ((all & kCullBits) == 0) return false;
+bool labelGroupsCulled(const CornerClasses& classes, uint64_t packedCodes) {
+  for (int c = 0; c < classes.count; ++c) {
+    if (!shareCullBit(packedCodes, classes.mask[c])) return false;
   }
   return true;
 }
@@ -483,7 +520,8 @@ bool triangleMeetsInteriorElement(const DomainLabels& domain, const Vec3& a, con
         if (cubeAll != 0) continue;
         int32_t labels[8];
         cubeLabels(domain, x, y, z, labels);
-        if (labelGroupsCulled(labels, code)) continue;
+        const CornerClasses classes = cornerClasses(labels);
+        if (labelGroupsCulled(classes, packCodes(code))) continue;
         // The plane does not decide: add the edge planes.
         if (!edgesBuilt) {
           filter = TriangleFilter(a, b, c);
@@ -507,7 +545,8 @@ bool triangleMeetsInteriorElement(const DomainLabels& domain, const Vec3& a, con
         }
         if (cubeAll & kCullBits) continue;
         ++counters.cubes;
-        if (labelGroupsCulled(labels, code)) continue;
+        const uint64_t packed = packCodes(code);
+        if (labelGroupsCulled(classes, packed)) continue;
         Vec3 cubeCorners[8];
         for (int k = 0; k < 8; ++k) {
           cubeCorners[k] = {coords[0][ix + (k & 1)], coords[1][iy + ((k >> 1) & 1)], coords[2][iz + ((k >> 2) & 1)]};
@@ -518,30 +557,21 @@ bool triangleMeetsInteriorElement(const DomainLabels& domain, const Vec3& a, con
         int testedCount = 0;
         const auto& tets = cubeTetrahedra(domain.cubeParity(x, y, z));
         for (const auto& tet : tets) {
-          if ((code[tet[0]] & code[tet[1]] & code[tet[2]] & code[tet[3]] & kCullBits) != 0) continue;
+          const auto tetMask = static_cast<uint8_t>((1u << tet[0]) | (1u << tet[1]) | (1u << tet[2]) | (1u << tet[3]));
+          if (shareCullBit(packed, tetMask)) continue;
           ++counters.tetrahedra;
           // The interior elements of this tetrahedron: one simplex per label,
           // spanned by the corners carrying it.
-          bool done[4] = {false, false, false, false};
-          for (int i = 0; i < 4; ++i) {
-            if (done[i]) continue;
-            int members[4];
-            int count = 0;
-            uint8_t groupAll = kCullBits;
-            uint8_t mask = 0;
-            for (int j = i; j < 4; ++j) {
-              if (!done[j] && labels[tet[j]] == labels[tet[i]]) {
-                done[j] = true;
-                members[count++] = tet[j];
-                groupAll &= code[tet[j]];
-                mask |= static_cast<uint8_t>(1u << tet[j]);
-              }
-            }
-            if (groupAll != 0) continue;
+          for (int group = 0; group < classes.count; ++group) {
+            const auto mask = static_cast<uint8_t>(classes.mask[group] & tetMask);
+            if (mask == 0 || shareCullBit(packed, mask)) continue;
             bool seen = false;
             for (int t = 0; t < testedCount && !seen; ++t) seen = testedMasks[t] == mask;
             if (seen) continue;
             if (testedCount < 20) testedMasks[testedCount++] = mask;
+            int members[4];
+            int count = 0;
+            for (unsigned bits = mask; bits != 0; bits &= bits - 1) members[count++] = __builtin_ctz(bits);
             const Vec3* points[4];
             const std::array<double, 8>* terms[4];
             for (int m = 0; m < count; ++m) {
