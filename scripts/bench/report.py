@@ -121,6 +121,24 @@ class Report:
                 "met" if met else "**missed**")
         self.targets.append((issue, text, paper, ours, status))
 
+    def failed_commands(self):
+        """(case, command, exit code) of every timed command that did not exit 0:
+        a failed verification (exit 6) must not hide in a table cell."""
+        failed = []
+
+        def walk(node, case):
+            if isinstance(node, dict):
+                if "command" in node and node.get("exit_code") not in (0, None):
+                    failed.append((case, node["command"], node["exit_code"]))
+                for value in node.values():
+                    walk(value, case)
+            elif isinstance(node, list):
+                for value in node:
+                    walk(value, case)
+        for name, record in sorted(self.results.items()):
+            walk(record.get("result"), name)
+        return failed
+
     def case(self, name):
         record = self.results.get(name)
         if record is None:
@@ -891,7 +909,18 @@ class Report:
             "running: the load average before each case is given, and a value near 2 means another CPU-bound "
             "process shared the machine (session 8's 533 s in-memory simplification and 737 s run were such; "
             "alone they took 410.6 s and 583.4 s, benchmark_log.md, session 10). "
+            "A value near 2 can also be left over from a job that had just ended (the test suite before "
+            "session 11's voronoi and run cases). "
             "The paper's times are from a single-threaded 2.16 GHz Intel Core Duo with 2 GB.",
+            "",
+        ]
+        failed = self.failed_commands()
+        if failed:
+            header += ["**Commands that failed in these results** (exit code; 6: verification failed):", ""]
+            header += [f"- {case}: `{command}`: exit {code}" for case, command, code in failed]
+        else:
+            header += ["**Commands that failed in these results:** none (every timed command exited 0)."]
+        header += [
             "",
             "## Targets of the issues",
             "",
