@@ -2,7 +2,8 @@
 """Randomized end-to-end check of grainmesh's guarantees.
 
 Each case draws a small synthetic volume (shape, size down to 2 voxels on an
-axis, grain count, kept slices, voxel spacing, origin, a void blob), then
+axis, grain count, kept slices, voxel spacing, origin, a void ball, large
+sparse region ids), then
   - extracts, verifies, simplifies in memory and verifies again;
   - runs `grainmesh run` and three of: by blocks, tiled facet stage, one
     thread, no per-facet pass, no smoothing, interrupted then --resume, two
@@ -65,9 +66,12 @@ def check_case(seed, binary, work):
         keep = 0
     spacing = rnd.choice(SPACINGS)
     origin = rnd.choice(ORIGINS)
+    # Sparse, large region ids (as a segmentation's own ids often are), up to
+    # near the int32 limit.
+    relabel = rnd.random() < 0.3
     size = "x".join(map(str, dims))
     desc = (f"seed {seed}: {shape} {size}, {grains} grains, keep every {keep or 1}, spacing {spacing}, "
-            f"origin {origin}, void blob {void}")
+            f"origin {origin}, void blob {void}, large ids {relabel}")
     failures = []
     shutil.rmtree(work, ignore_errors=True)
     work.mkdir(parents=True)
@@ -90,6 +94,13 @@ def check_case(seed, binary, work):
             labels[ball & (labels != -2)] = -1
             h5["labels"][...] = labels
         edit_labels(files, add_void)
+    if relabel:
+        def spread_ids(h5):
+            labels = h5["labels"][...].astype(np.int64)
+            region = labels >= 0
+            labels[region] = (labels[region] * 104729 + 7) % 2147483000 + 1
+            h5["labels"][...] = labels.astype(np.int32)
+        edit_labels(files, spread_ids)
     if origin:
         edit_labels(files, lambda h5: h5["labels"].attrs.__setitem__(
             "origin", np.array([origin[2], origin[1], origin[0]], dtype="f8")))
