@@ -286,7 +286,6 @@ namespace {
 constexpr uint8_t kAbovePlane = 1, kBelowPlane = 2, kOutsideEdge0 = 4;  // edge e: kOutsideEdge0 << e
 constexpr uint8_t kCullBits = 0x1f;
 constexpr uint8_t kEdgesKnown = 0x40;
-constexpr uint8_t kUnknownCode = 0x80;
 constexpr double kEps = std::numeric_limits<double>::epsilon() / 2;
 
 // The corners of a cube grouped by label: one corner mask (bit k = corner k)
@@ -472,11 +471,11 @@ bool triangleMeetsInteriorElement(const DomainLabels& domain, const Vec3& a, con
     scratch.axisTerms.resize(static_cast<size_t>(9 * axisTotal));
   }
   double* const axisData = scratch.axisTerms.data();
-  const double* coords[3] = {axisData, axisData + counts[0], axisData + counts[0] + counts[1]};
+  double* const coordinateData[3] = {axisData, axisData + counts[0], axisData + counts[0] + counts[1]};
   for (int axis = 0; axis < 3; ++axis) {
-    double* out = axisData + (coords[axis] - axisData);
-    for (int64_t i = 0; i < counts[axis]; ++i) out[i] = domain.coordinate(axis, range.lo[axis] + i);
+    for (int64_t i = 0; i < counts[axis]; ++i) coordinateData[axis][i] = domain.coordinate(axis, range.lo[axis] + i);
   }
+  const double* const coords[3] = {coordinateData[0], coordinateData[1], coordinateData[2]};
   const PlaneFilter plane(a, b, c);
   const SeparablePlane planeTerms = separablePlane(plane, coords, counts, axisData + axisTotal);
   TriangleFilter filter;
