@@ -9,9 +9,10 @@ sparse region ids), then
     thread, no per-facet pass, no smoothing, interrupted then --resume, two
     MPI ranks, VDB input;
 and checks every surface verifies (0 voxels on the wrong side, 0 intersecting
-triangles) and that the runs promised to be identical (tiled, one thread,
-resumed, MPI, VDB) give the plain run's surface.ply and surface.drc byte for
-byte. A case's seed fixes everything, so a failure is reproduced with
+triangles: a run's own verification, then `grainmesh verify` of its written
+surface.ply against its work/volume.h5) and that the runs promised to be
+identical (tiled, one thread, resumed, MPI, VDB) give the plain run's
+surface.ply and surface.drc byte for byte. A case's seed fixes everything, so a failure is reproduced with
 `--first SEED --cases 1`.
 
 Usage: scripts/stress.py [--cases N] [--first SEED] [--binary PATH] [--work DIR]
@@ -144,6 +145,11 @@ def check_case(seed, binary, work):
         if code:
             failures.append((name, f"exit {code} (6: the run's verification failed) {out}"))
             continue
+        # The delivered file, judged from outside against the volume the run
+        # made it from (work/volume.h5: the interpolated or ingested labels).
+        code, out = run(binary, "-q", "verify", work / name / "work" / "volume.h5", work / name / "surface.ply")
+        if code:
+            failures.append((f"{name}: verify surface.ply", f"exit {code} {out}"))
         if kind != "verify":
             for output in ("surface.ply", "surface.drc"):
                 plain = work / "run" / output
