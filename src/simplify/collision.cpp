@@ -9,7 +9,6 @@
 #include <limits>
 #include <atomic>
 #include <cstdio>
-#include <cstdlib>
 
 #include "grainmesh/errors.hpp"
 #include "grainmesh/extract/tet_domain.hpp"
@@ -317,13 +316,6 @@ constexpr std::array<uint64_t, 256> makeByteMasks() {
 }
 constexpr std::array<uint64_t, 256> kByteMask = makeByteMasks();
 
-// The eight corner codes of a cube, corner k in byte k.
-uint64_t packCodes(const uint8_t code[8]) {
-  uint64_t packed = 0;
-  for (int k = 0; k < 8; ++k) packed |= uint64_t{code[k]} << (8 * k);
-  return packed;
-}
-
 // The corners of `mask` share a cull bit: the simplex they span lies
 // strictly beyond one plane and misses the triangle.
 bool shareCullBit(uint64_t packedCodes, uint8_t mask) {
@@ -471,11 +463,10 @@ bool triangleMeetsInteriorElement(const DomainLabels& domain, const Vec3& a, con
     scratch.axisTerms.resize(static_cast<size_t>(9 * axisTotal));
   }
   double* const axisData = scratch.axisTerms.data();
-  double* const coordinateData[3] = {axisData, axisData + counts[0], axisData + counts[0] + counts[1]};
+  double* const coords[3] = {axisData, axisData + counts[0], axisData + counts[0] + counts[1]};
   for (int axis = 0; axis < 3; ++axis) {
-    for (int64_t i = 0; i < counts[axis]; ++i) coordinateData[axis][i] = domain.coordinate(axis, range.lo[axis] + i);
+    for (int64_t i = 0; i < counts[axis]; ++i) coords[axis][i] = domain.coordinate(axis, range.lo[axis] + i);
   }
-  const double* const coords[3] = {coordinateData[0], coordinateData[1], coordinateData[2]};
   const PlaneFilter plane(a, b, c);
   const SeparablePlane planeTerms = separablePlane(plane, coords, counts, axisData + axisTotal);
   TriangleFilter filter;
@@ -509,18 +500,16 @@ bool triangleMeetsInteriorElement(const DomainLabels& domain, const Vec3& a, con
       for (int64_t x = range.lo[0]; x <= range.hi[0]; ++x) {
         const int64_t ix = x - range.lo[0], iy = y - range.lo[1], iz = z - range.lo[2];
         const int64_t base = (iz * nvy + iy) * nvx + ix;
-        uint8_t code[8];
-        uint8_t cubeAll = kCullBits;
+        uint64_t packed = 0;  // corner k's code in byte k
         for (int k = 0; k < 8; ++k) {
-          code[k] = scratch.codes[static_cast<size_t>(base + cornerOffset[k])];
-          cubeAll &= code[k];
+          packed |= uint64_t{scratch.codes[static_cast<size_t>(base + cornerOffset[k])]} << (8 * k);
         }
         // Wholly on one side of the triangle's plane.
-        if (cubeAll != 0) continue;
+        if (shareCullBit(packed, 0xff)) continue;
         int32_t labels[8];
         cubeLabels(domain, x, y, z, labels);
         const CornerClasses classes = cornerClasses(labels);
-        if (labelGroupsCulled(classes, packCodes(code))) continue;
+        if (labelGroupsCulled(classes, packed)) continue;
         // The plane does not decide: add the edge planes.
         if (!edgesBuilt) {
           filter = TriangleFilter(a, b, c);
@@ -531,7 +520,7 @@ bool triangleMeetsInteriorElement(const DomainLabels& domain, const Vec3& a, con
           }
           edgesBuilt = true;
         }
-        cubeAll = kCullBits;
+        packed = 0;
         for (int k = 0; k < 8; ++k) {
           const size_t v = static_cast<size_t>(base + cornerOffset[k]);
           uint8_t& stored = scratch.codes[v];
@@ -539,12 +528,10 @@ bool triangleMeetsInteriorElement(const DomainLabels& domain, const Vec3& a, con
             stored |= edgeCode(filter, edgeTerms, ix + (k & 1), iy + ((k >> 1) & 1), iz + ((k >> 2) & 1),
                                scratch.terms[v]);
           }
-          code[k] = stored;
-          cubeAll &= code[k];
+          packed |= uint64_t{stored} << (8 * k);
         }
-        if (cubeAll & kCullBits) continue;
+        if (shareCullBit(packed, 0xff)) continue;
         ++counters.cubes;
-        const uint64_t packed = packCodes(code);
         if (labelGroupsCulled(classes, packed)) continue;
         Vec3 cubeCorners[8];
         for (int k = 0; k < 8; ++k) {
