@@ -3,7 +3,7 @@
 
 Each case draws a small synthetic volume (shape, size down to 2 voxels on an
 axis, grain count, kept slices, voxel spacing, origin, a void ball, large
-sparse region ids), then
+sparse region ids, speckle noise or a checkerboard), then
   - extracts, verifies, simplifies in memory and verifies again;
   - runs `grainmesh run` and three of: by blocks, tiled facet stage, one
     thread, no per-facet pass, no smoothing, interrupted then --resume, two
@@ -95,6 +95,34 @@ def check_case(seed, binary, work):
             labels[ball & (labels != -2)] = -1
             h5["labels"][...] = labels
         edit_labels(files, add_void)
+    # Adversarial labels, drawn apart so that the other draws of a seed stay
+    # as they were: isolated one-voxel grains and flipped voxels (EBSD's
+    # misindexed points), or a checkerboard, where every cube is mixed and
+    # triple lines and quad points are everywhere.
+    noise_rnd = random.Random(f"noise-{seed}")
+    noise = noise_rnd.choice([None, None, None, "speckle", "speckle", "checker"])
+    if noise:
+        fraction = noise_rnd.choice([0.01, 0.05, 0.2, 0.5])
+        cell = noise_rnd.choice([1, 1, 2])
+        kinds = noise_rnd.randint(2, 4)
+        desc += f", {noise}" + (f" {fraction}" if noise == "speckle" else f" cell {cell}, {kinds} labels")
+
+        def add_noise(h5):
+            labels = h5["labels"][...].astype(np.int64)
+            known = labels >= 0
+            rng = np.random.default_rng(seed)
+            if noise == "speckle":
+                flip = rng.random(labels.shape) < fraction
+                present = np.unique(labels[known])
+                fresh = rng.random(labels.shape) < 0.5
+                new_ids = labels.max() + 1 + np.arange(labels.size).reshape(labels.shape)
+                drawn = present[rng.integers(0, len(present), labels.shape)] if len(present) else new_ids
+                labels = np.where(flip & known, np.where(fresh, new_ids, drawn), labels)
+            else:
+                z, y, x = np.indices(labels.shape)
+                labels = np.where(known, (x // cell + y // cell + z // cell) % kinds + 1, labels)
+            h5["labels"][...] = labels.astype(np.int32)
+        edit_labels(files, add_noise)
     if relabel:
         def spread_ids(h5):
             labels = h5["labels"][...].astype(np.int64)
@@ -105,6 +133,10 @@ def check_case(seed, binary, work):
     if origin:
         edit_labels(files, lambda h5: h5["labels"].attrs.__setitem__(
             "origin", np.array([origin[2], origin[1], origin[0]], dtype="f8")))
+    with h5py.File(source, "r") as h5:
+        all_void = not (h5["labels"][...] >= 0).any()
+    if all_void:
+        desc += ", all void"
     # In memory: extract, simplify, verify both.
     volume = source
     if keep:
@@ -142,8 +174,14 @@ def check_case(seed, binary, work):
             command = ["mpirun", "--allow-run-as-root", "--oversubscribe", "-np", "2", "--bind-to", "none",
                        *command, "--set", "resources.threads=1"]
         code, out = run(*command)
+        if all_void:
+            # Nothing to mesh: the run must say so as an input error (exit 3).
+            if code != 3 or "every voxel is void" not in out:
+                failures.append((name, f"all-void volume: exit {code}, expected 3 {out}"))
+            continue
         if code:
-            failures.append((name, f"exit {code} (6: the run's verification failed) {out}"))
+            meaning = " (the run's verification failed)" if code == 6 else ""
+            failures.append((name, f"exit {code}{meaning} {out}"))
             continue
         # The delivered file, judged from outside against the volume the run
         # made it from (work/volume.h5: the interpolated or ingested labels).

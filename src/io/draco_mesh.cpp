@@ -377,11 +377,14 @@ std::string quantisationAdvice(const DracoWriteOptions& options) {
 }
 
 // Encodes one file's mesh, checks (optionally) that decoding finds every
-// distinct vertex again and writes it atomically. Returns the decoded
+// distinct vertex again and writes it to a temporary beside `path`, returned
+// uncommitted (the caller commits every part together). Returns the decoded
 // positions when `decodedPositions` is set (the parts' cross-check).
-void writeOneFile(const std::filesystem::path& path, const SurfaceMesh& mesh, const DracoWriteOptions& options,
-                  PartOf partOf, const QuantisationBox& box, std::vector<std::array<float, 3>>* decodedPositions) {
-  AtomicOutputPath output(path);
+std::unique_ptr<AtomicOutputPath> writeOneFile(const std::filesystem::path& path, const SurfaceMesh& mesh,
+                                               const DracoWriteOptions& options, PartOf partOf,
+                                               const QuantisationBox& box,
+                                               std::vector<std::array<float, 3>>* decodedPositions) {
+  auto output = std::make_unique<AtomicOutputPath>(path);
   const int64_t expectedVertices = distinctUsedPositions(mesh);
   const std::string bytes = encode(path, *buildDracoMesh(mesh, expectedVertices, partOf), options, box);
 
@@ -401,7 +404,7 @@ void writeOneFile(const std::filesystem::path& path, const SurfaceMesh& mesh, co
     }
   }
 
-  std::FILE* file = std::fopen(output.temporaryPath().c_str(), "wb");
+  std::FILE* file = std::fopen(output->temporaryPath().c_str(), "wb");
   if (!file) throw ResourceError("cannot open " + path.string() + " for writing: " + std::strerror(errno));
   const bool written = std::fwrite(bytes.data(), 1, bytes.size(), file) == bytes.size();
   const int writeErrno = errno;
@@ -409,7 +412,24 @@ void writeOneFile(const std::filesystem::path& path, const SurfaceMesh& mesh, co
   if (!written || !closed) {
     throw ResourceError("cannot write " + path.string() + ": " + std::strerror(written ? errno : writeErrno));
   }
-  output.commit();
+  return output;
+}
+
+// Every part written: all renamed into place, then an earlier write's file
+// or parts that the new set does not overwrite removed, so the folder never
+// lacks a whole surface nor mixes two.
+void commitReplacingEarlierOutputs(const std::filesystem::path& path,
+                                   std::vector<std::unique_ptr<AtomicOutputPath>>& outputs) {
+  for (auto& output : outputs) output->commit();
+  std::error_code error;
+  auto isNew = [&](const std::filesystem::path& candidate) {
+    return std::any_of(outputs.begin(), outputs.end(),
+                       [&](const auto& output) { return output->finalPath() == candidate; });
+  };
+  if (!isNew(path)) std::filesystem::remove(path, error);
+  for (const auto& entry : std::filesystem::directory_iterator(path.parent_path(), error)) {
+    if (isDracoPartPath(path, entry.path()) && !isNew(entry.path())) std::filesystem::remove(entry.path(), error);
+  }
 }
 
 // Triangles [first, last) of `mesh` with the vertices they use, renumbered
@@ -480,8 +500,10 @@ std::vector<std::filesystem::path> writeDracoMesh(const std::filesystem::path& p
   checkWritable(path, mesh);
   const int64_t parts = dracoPartCount(static_cast<int64_t>(mesh.triangles.size()), options);
   const std::vector<std::filesystem::path> paths = dracoPartPaths(path, parts);
+  std::vector<std::unique_ptr<AtomicOutputPath>> outputs;
   if (parts == 1) {
-    writeOneFile(path, mesh, options, {}, {}, nullptr);
+    outputs.push_back(writeOneFile(path, mesh, options, {}, {}, nullptr));
+    commitReplacingEarlierOutputs(path, outputs);
     return paths;
   }
   // One quantisation grid for every part: the whole mesh's box, as Draco
@@ -510,9 +532,9 @@ std::vector<std::filesystem::path> writeDracoMesh(const std::filesystem::path& p
   for (int64_t k = 0; k < parts; ++k) {
     const size_t first = static_cast<size_t>(k) * perPart, last = std::min(triangles, first + perPart);
     const SurfaceMesh part = triangleRange(mesh, first, last, partVertex);
-    writeOneFile(paths[static_cast<size_t>(k)], part, options,
-                 {static_cast<int32_t>(k + 1), static_cast<int32_t>(parts)}, box,
-                 options.verifyVertices ? &decodedPositions : nullptr);
+    outputs.push_back(writeOneFile(paths[static_cast<size_t>(k)], part, options,
+                                   {static_cast<int32_t>(k + 1), static_cast<int32_t>(parts)}, box,
+                                   options.verifyVertices ? &decodedPositions : nullptr));
   }
   if (options.verifyVertices) {
     // Within each part nothing merged; across parts, distinct vertices
@@ -520,13 +542,13 @@ std::vector<std::filesystem::path> writeDracoMesh(const std::filesystem::path& p
     const int64_t expected = distinctUsedPositions(mesh);
     const int64_t found = distinctCount(decodedPositions);
     if (found != expected) {
-      for (const auto& written : paths) std::filesystem::remove(written);
       throw ConfigError(fmt::format("cannot write Draco mesh {} in {} parts: {} merges {} of {} distinct vertices "
                                     "across the parts; {}",
                                     path.string(), parts, quantisationName(options), expected - found, expected,
                                     quantisationAdvice(options)));
     }
   }
+  commitReplacingEarlierOutputs(path, outputs);
   return paths;
 }
 

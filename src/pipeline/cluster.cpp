@@ -7,6 +7,7 @@
 #include <atomic>
 #include <chrono>
 #include <cstdlib>
+#include <exception>
 #include <numeric>
 #include <thread>
 
@@ -182,33 +183,43 @@ HandOutStats handOutUnits(const Cluster& cluster, std::span<const int64_t> units
     std::atomic<size_t> next{0};
     // The hand-out thread answers every worker until each has been told
     // that nothing is left; it is the only thread of rank 0 calling MPI.
+    std::exception_ptr handOutError;
     std::thread handOut([&] {
-      int finished = 0;
-      while (finished < cluster.size() - 1) {
-        int64_t request = 0;
-        MPI_Request pending;
-        check(MPI_Irecv(&request, 1, MPI_INT64_T, MPI_ANY_SOURCE, kTagRequest, MPI_COMM_WORLD,
-                        &pending),
-              "MPI_Irecv");
-        const MPI_Status status = politeWait(pending);
-        const size_t taken = next.fetch_add(1);
-        const int64_t reply = taken < order.size() ? order[taken] : -1;
-        check(MPI_Send(&reply, 1, MPI_INT64_T, status.MPI_SOURCE, kTagUnit, MPI_COMM_WORLD),
-              "MPI_Send");
-        if (reply < 0) ++finished;
+      try {
+        int finished = 0;
+        while (finished < cluster.size() - 1) {
+          int64_t request = 0;
+          MPI_Request pending;
+          check(MPI_Irecv(&request, 1, MPI_INT64_T, MPI_ANY_SOURCE, kTagRequest, MPI_COMM_WORLD, &pending),
+                "MPI_Irecv");
+          const MPI_Status status = politeWait(pending);
+          const size_t taken = next.fetch_add(1);
+          const int64_t reply = taken < order.size() ? order[taken] : -1;
+          check(MPI_Send(&reply, 1, MPI_INT64_T, status.MPI_SOURCE, kTagUnit, MPI_COMM_WORLD), "MPI_Send");
+          if (reply < 0) ++finished;
+        }
+      } catch (...) {
+        handOutError = std::current_exception();
+        next.store(order.size());
       }
     });
-    struct Detach {  // on an exception the CLI aborts the job; do not terminate here
-      std::thread& thread;
-      ~Detach() {
-        if (thread.joinable()) thread.detach();
-      }
-    } detach{handOut};
+    // A unit failing here (or an interruption at its boundary) hands out
+    // nothing more: the workers finish the units they hold, are told that
+    // nothing is left, and the thread ends before the error goes on (the
+    // CLI then ends the job).
+    std::exception_ptr workError;
     if (cluster.rankZeroWorks()) {
-      for (size_t taken = next.fetch_add(1); taken < order.size(); taken = next.fetch_add(1))
-        runHere(order[taken]);
+      try {
+        for (size_t taken = next.fetch_add(1); taken < order.size(); taken = next.fetch_add(1))
+          runHere(order[taken]);
+      } catch (...) {
+        workError = std::current_exception();
+        next.store(order.size());
+      }
     }
     handOut.join();
+    if (workError) std::rethrow_exception(workError);
+    if (handOutError) std::rethrow_exception(handOutError);
   } else {
     for (;;) {
       int64_t request = 1, reply = -1;

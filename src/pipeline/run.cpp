@@ -239,15 +239,6 @@ int64_t surfaceMeshBytes(const SurfaceMesh& mesh) {
                               mesh.triangleLabels.capacity() * sizeof(mesh.triangleLabels[0]));
 }
 
-// PATH and its parts (an earlier run's, whatever their number).
-void removeDracoOutputs(const fs::path& path) {
-  std::error_code error;
-  fs::remove(path, error);
-  for (const auto& entry : fs::directory_iterator(path.parent_path(), error)) {
-    if (isDracoPartPath(path, entry.path())) fs::remove(entry.path(), error);
-  }
-}
-
 }  // namespace
 
 int64_t MemoryPlan::totalBytes() const {
@@ -445,6 +436,12 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
   // 2. Facet index and memory plan.
   auto indexStart = Clock::now();
   const FacetIndex index = buildFacetIndex(*volume, {}, progress);
+  if (index.entries.empty()) {
+    // Every region touches the void padding, so no facet means no region:
+    // stop here with the cause rather than write empty outputs.
+    throw InputError(fmt::format("{}: every voxel is void (label -1){}; there is no boundary surface to build",
+                                 config.getString("input.path"), interpolated ? " after interpolation" : ""));
+  }
   const bool simplify = config.getBool("simplify.enabled");
   const int64_t chunkLayers = config.getInt("simplify.chunk_layers");
   const bool perFacetSimplify = simplify && config.getBool("simplify.per_facet");
@@ -897,7 +894,6 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
       } else if (triangles * kDracoTriangleBytes > room) {
         dracoOptions.maxTrianglesPerFile = std::max(kMinDracoPartTriangles, room / kDracoTriangleBytes);
       }
-      removeDracoOutputs(out / "surface.drc");  // a previous run's file or parts
       for (const fs::path& path : writeDracoMesh(out / "surface.drc", surface, dracoOptions)) recordOutput(path);
     }
     if (config.getBool("output.dream3d")) {

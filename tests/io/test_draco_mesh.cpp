@@ -287,6 +287,27 @@ TEST(DracoMesh, LargeMeshIsWrittenInPartsThatJoinAgain) {
   }
 }
 
+TEST(DracoMesh, RewritingReplacesEarlierFileOrPartsAndAFailedWriteKeepsThem) {
+  ScratchDir dir;
+  const SurfaceMesh mesh = sphereBoxesSurface(12);
+  const auto triangles = static_cast<int64_t>(mesh.triangles.size());
+  const std::filesystem::path path = dir / "s.drc";
+  ASSERT_EQ(writeDracoMesh(path, mesh, {.maxTrianglesPerFile = triangles / 3 + 1}).size(), 3u);
+  // One file over three parts, then two parts over one file.
+  ASSERT_EQ(writeDracoMesh(path, mesh).size(), 1u);
+  EXPECT_TRUE(folderHasOnly(dir.path(), {"s.drc"}));
+  const auto two = writeDracoMesh(path, mesh, {.maxTrianglesPerFile = triangles / 2 + 1});
+  ASSERT_EQ(two.size(), 2u);
+  EXPECT_TRUE(folderHasOnly(dir.path(), {"s.part-1-of-2.drc", "s.part-2-of-2.drc"}));
+  // A write that fails (2 quantisation bits merge vertices) leaves the
+  // earlier parts whole and nothing else.
+  EXPECT_THROW(writeDracoMesh(path, mesh, {.positionQuantizationBits = 2, .maxTrianglesPerFile = triangles / 3 + 1}),
+               ConfigError);
+  EXPECT_THROW(writeDracoMesh(path, mesh, {.positionQuantizationBits = 2}), ConfigError);
+  EXPECT_TRUE(folderHasOnly(dir.path(), {"s.part-1-of-2.drc", "s.part-2-of-2.drc"}));
+  EXPECT_EQ(triangleKeys(readDracoMeshParts(two)), triangleKeys(mesh));
+}
+
 TEST(DracoMesh, PartsMustAllBeGivenOnce) {
   ScratchDir dir;
   const SurfaceMesh mesh = sphereBoxesSurface(12);

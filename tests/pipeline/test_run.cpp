@@ -299,6 +299,20 @@ TEST_F(RunCli, MpiThreeRanksGiveTheSingleProcessOutputs) {
   expectSameOutputs(scratch / "mpi", scratch / "reference");
 }
 
+TEST_F(RunCli, MpiMaxTimeStopsWithExitFiveAndResumeGivesTheSingleProcessOutputs) {
+  if (!mpiAvailable()) GTEST_SKIP() << "built without MPI or no mpirun";
+  ASSERT_EQ(runCli("-q run " + config("reference").string()).exitCode, 0);
+  // Every rank stops at its first unit boundary: rank 0 hands out nothing
+  // more, waits for the units the others hold, and the job ends with 5.
+  const fs::path path = config("stopped");
+  const auto stopped = runCli("-q --no-progress run " + path.string() + " --max-time 0.000001", mpirun(2));
+  EXPECT_EQ(stopped.exitCode, 5) << stopped.output;
+  EXPECT_FALSE(fs::exists(scratch / "stopped" / "surface.ply"));
+  const auto resumed = runCli("-q --no-progress run " + path.string() + " --resume", mpirun(2));
+  ASSERT_EQ(resumed.exitCode, 0) << resumed.output;
+  expectSameOutputs(scratch / "stopped", scratch / "reference");
+}
+
 TEST_F(RunCli, MpiRankKilledMidRunThenResumeGivesTheSingleProcessOutputs) {
   if (!mpiAvailable()) GTEST_SKIP() << "built without MPI or no mpirun";
   ASSERT_EQ(runCli("-q run " + config("reference").string() + " --set simplify.chunk_layers=1").exitCode, 0);
@@ -384,6 +398,23 @@ TEST_F(RunCli, MissingInputIsAnInputError) {
   const auto result = runCli("run " + path.string());
   EXPECT_EQ(result.exitCode, 3) << result.output;
   EXPECT_NE(result.output.find("nope.h5"), std::string::npos) << result.output;
+}
+
+TEST_F(RunCli, AllVoidVolumeIsAnInputErrorNamingTheCause) {
+  VolumeHeader header;
+  header.dims = {5, 4, 3};
+  header.knownSlices = {0, 1, 2};
+  auto writer = openVolumeWriter(scratch / "void.h5", header);
+  const std::vector<int32_t> slice(20, kVoidLabel);
+  for (int64_t z = 0; z < 3; ++z) writer->writeLabels(z, slice);
+  writer->commit();
+  const fs::path path = scratch / "void.toml";
+  std::ofstream(path) << "version = 1\n[input]\npath = \"" << (scratch / "void.h5").string()
+                      << "\"\n[output]\nfolder = \"" << (scratch / "v").string() << "\"\n";
+  const auto result = runCli("run " + path.string());
+  EXPECT_EQ(result.exitCode, 3) << result.output;
+  EXPECT_NE(result.output.find("every voxel is void"), std::string::npos) << result.output;
+  EXPECT_FALSE(fs::exists(scratch / "v" / "surface.ply"));
 }
 
 }  // namespace

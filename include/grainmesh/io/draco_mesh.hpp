@@ -48,8 +48,10 @@ std::vector<std::filesystem::path> dracoPartPaths(const std::filesystem::path& p
 // dracoPartPaths names them): how a new run finds an old run's parts.
 bool isDracoPartPath(const std::filesystem::path& path, const std::filesystem::path& candidate);
 
-// Writes atomically (each part), returning the files written
-// (dracoPartPaths). Each part records "grainmesh_part" K and
+// Writes every part to a temporary file and renames them all into place
+// only once all are written and checked; then removes an earlier write's
+// file or parts of `path` that the new ones did not replace. Returns the
+// files written (dracoPartPaths). Each part records "grainmesh_part" K and
 // "grainmesh_parts" N in its metadata. Vertices with identical positions are stored once and
 // unreferenced vertices are dropped. Throws Error for an inconsistent mesh
 // (index out of range, label0 >= label1, non-finite coordinate), ConfigError
