@@ -19,6 +19,10 @@ struct GlobalOptions {
   int exitCode = 0;  // set by a command that finishes without error but must fail (verify)
 };
 
+// Sets the log level: `base` (a run configuration's log.level; "info"
+// without one) shifted by -v / -q.
+void applyLogLevel(const GlobalOptions& options, const std::string& base = "info");
+
 // Terminal bar with rate and ETA when stderr is a terminal, else a plain
 // line every few seconds (batch jobs).
 std::unique_ptr<ProgressSink> makeProgressSink(const GlobalOptions& options);

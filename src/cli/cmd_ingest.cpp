@@ -24,6 +24,7 @@ void setup(CLI::App& app, GlobalOptions& global) {
   addConfigOptions(*command, *options);
   command->callback([options, input, output, &global] {
     Config config = resolveConfig(*options);
+    applyLogLevel(global, config.getString("log.level"));
     if (!input->empty()) config.set("input.path=\"" + *input + "\"");
     const auto start = std::chrono::steady_clock::now();
     auto reader = openInput(config);

@@ -72,6 +72,7 @@ void run(const RunArguments& arguments, GlobalOptions& global) {
   ConfigOptions configOptions = arguments.overrides;
   configOptions.file = arguments.config;
   const Config config = resolveConfig(configOptions);
+  applyLogLevel(global, config.getString("log.level"));
   if (arguments.maxTime < 0) throw ConfigError(fmt::format("--max-time is {}; expected >= 0 seconds", arguments.maxTime));
   const int64_t threads = config.getInt("resources.threads");
   std::optional<tbb::global_control> threadLimit;

@@ -5,6 +5,7 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
+#include <array>
 #include <iostream>
 
 #include "cli/cli.hpp"
@@ -16,6 +17,19 @@ namespace grainmesh::cli {
 std::vector<CommandEntry>& commandRegistry() {
   static std::vector<CommandEntry> registry;
   return registry;
+}
+
+void applyLogLevel(const GlobalOptions& options, const std::string& base) {
+  static const std::array<spdlog::level::level_enum, 5> kLevels{spdlog::level::trace, spdlog::level::debug,
+                                                                spdlog::level::info, spdlog::level::warn,
+                                                                spdlog::level::err};
+  static const std::array<const char*, 5> kNames{"trace", "debug", "info", "warn", "error"};
+  int index = 2;
+  for (int i = 0; i < 5; ++i) {
+    if (base == kNames[static_cast<size_t>(i)]) index = i;
+  }
+  index = std::clamp(index - options.verbosity, 0, 4);
+  spdlog::set_level(kLevels[static_cast<size_t>(index)]);
 }
 
 }  // namespace grainmesh::cli
@@ -35,15 +49,7 @@ int main(int argc, char** argv) {
   app.add_flag("-q,--quiet", [&](int64_t count) { options.verbosity -= static_cast<int>(count); },
                "Less log output (repeatable)");
   app.add_flag("--no-progress", options.noProgress, "Do not show progress");
-  app.parse_complete_callback([&] {
-    const spdlog::level::level_enum level =
-        options.verbosity >= 2 ? spdlog::level::trace
-        : options.verbosity == 1 ? spdlog::level::debug
-        : options.verbosity == 0 ? spdlog::level::info
-        : options.verbosity == -1 ? spdlog::level::warn
-                                  : spdlog::level::err;
-    spdlog::set_level(level);
-  });
+  app.parse_complete_callback([&] { cli::applyLogLevel(options); });
 
   auto& registry = cli::commandRegistry();
   std::sort(registry.begin(), registry.end(), [](const auto& a, const auto& b) { return a.order < b.order; });

@@ -8,6 +8,13 @@
 namespace grainmesh {
 namespace {
 
+// A folder (a TIFF stack); false where it cannot be told (the reader then
+// reports the path).
+bool isDirectory(const std::string& path) {
+  std::error_code error;
+  return std::filesystem::is_directory(path, error);
+}
+
 class BackgroundAsVoid final : public VolumeReader {
  public:
   BackgroundAsVoid(std::unique_ptr<VolumeReader> inner, int32_t background)
@@ -53,7 +60,7 @@ std::unique_ptr<VolumeReader> openInput(const Config& config) {
   options.readOptical = config.getBool("input.read_optical");
   const bool tiffStack = options.format == VolumeFormat::kTiffStack ||
                          (options.format == VolumeFormat::kAuto &&
-                          (std::filesystem::is_directory(path) || path.find_first_of("*?") != std::string::npos ||
+                          (isDirectory(path) || path.find_first_of("*?") != std::string::npos ||
                            formatFromPath(path) == VolumeFormat::kTiffStack));
   std::unique_ptr<VolumeReader> reader;
   if (tiffStack) {

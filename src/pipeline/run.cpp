@@ -90,7 +90,15 @@ class Manifest {
     document_ = {{"format", "grainmesh-work"}, {"version", 1}, {"fingerprint", std::move(fingerprint)},
                  {"units", json::object()}};
   }
-  void load() { document_ = readJson(path_); }
+  void load() {
+    document_ = readJson(path_);
+    if (!document_.is_object() || !document_.contains("units") || !document_["units"].is_object() ||
+        !document_.value("fingerprint", json()).is_string()) {
+      throw InputError(fmt::format("{}: not a grainmesh work manifest (an object with \"fingerprint\" and \"units\" "
+                                   "expected); remove the work folder or run without --resume",
+                                   path_.string()));
+    }
+  }
   bool exists() const { return fs::exists(path_); }
   std::string fingerprint() const { return document_.value("fingerprint", ""); }
   bool done(const std::string& unit) const { return document_["units"].contains(unit); }
@@ -887,6 +895,7 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
       // One file when the encoder fits the budget beside the mesh, else
       // parts of as many triangles as fit (docs/formats.md).
       DracoWriteOptions dracoOptions;
+      dracoOptions.positionQuantizationBits = static_cast<int>(config.getInt("output.draco_quantization_bits"));
       const auto triangles = static_cast<int64_t>(surface.triangles.size());
       const int64_t room = memoryLimit - kBaseBytes - surfaceMeshBytes(surface);
       if (options.dracoPartMaxTriangles > 0) {
@@ -894,7 +903,12 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
       } else if (triangles * kDracoTriangleBytes > room) {
         dracoOptions.maxTrianglesPerFile = std::max(kMinDracoPartTriangles, room / kDracoTriangleBytes);
       }
-      for (const fs::path& path : writeDracoMesh(out / "surface.drc", surface, dracoOptions)) recordOutput(path);
+      try {
+        for (const fs::path& path : writeDracoMesh(out / "surface.drc", surface, dracoOptions)) recordOutput(path);
+      } catch (const ConfigError& error) {
+        throw ConfigError(fmt::format("{} (the run's output.draco_quantization_bits is {})", error.what(),
+                                      dracoOptions.positionQuantizationBits));
+      }
     }
     if (config.getBool("output.dream3d")) {
       writeDream3dSurfaceMesh(out / "surface.dream3d", surface, Dream3dMeshWriteOptions{});

@@ -20,6 +20,15 @@ using lmdb_records::Reader;
 
 namespace {
 
+// The unit's folder (work/units), as a ResourceError when it cannot be made.
+void createParentFolder(const fs::path& path) {
+  std::error_code error;
+  fs::create_directories(path.parent_path(), error);
+  if (error) {
+    throw ResourceError(fmt::format("cannot create {}: {}", path.parent_path().string(), error.message()));
+  }
+}
+
 constexpr char kGapMagic[8] = {'G', 'M', 'G', 'A', 'P', 'U', '0', '1'};
 constexpr char kFacetMagic[8] = {'G', 'M', 'F', 'A', 'C', 'U', '0', '1'};
 
@@ -79,7 +88,7 @@ void writeGapUnit(const fs::path& path, const SolvedGap& solved) {
     for (int64_t value : {sweep.voxels, sweep.visited, sweep.proposals, sweep.accepted})
       put(bytes, value);
   }
-  fs::create_directories(path.parent_path());
+  createParentFolder(path);
   writeBytes(path, bytes);
 }
 
@@ -143,7 +152,7 @@ void writeFacetUnit(const fs::path& path, const FacetUnitFile& unit) {
     put(bytes, static_cast<uint64_t>(encoded.size()));
     append(bytes, encoded.data(), encoded.size());
   }
-  fs::create_directories(path.parent_path());
+  createParentFolder(path);
   writeBytes(path, bytes);
 }
 

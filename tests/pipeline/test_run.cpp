@@ -80,6 +80,27 @@ TEST_F(RunCli, WholePipelineWritesVerifiedOutputsThatRoundTrip) {
   EXPECT_TRUE(fs::exists(out / "verify.json"));
 }
 
+TEST_F(RunCli, DracoQuantizationBitsKeyReachesTheDracoFile) {
+  auto positions = [](const SurfaceMesh& mesh) {
+    std::set<std::array<float, 3>> set;
+    for (const Vec3& p : mesh.vertices) {
+      set.insert({static_cast<float>(p[0]), static_cast<float>(p[1]), static_cast<float>(p[2])});
+    }
+    return set;
+  };
+  // 0 bits: float32 coordinates, so exactly the PLY's positions rounded.
+  const auto exact = runCli("-q run " + config("float").string() + " --set output.draco_quantization_bits=0");
+  ASSERT_EQ(exact.exitCode, 0) << exact.output;
+  const SurfaceMesh ply = readPlyMesh(scratch / "float" / "surface.ply");
+  EXPECT_EQ(positions(readDracoMesh(scratch / "float" / "surface.drc")), positions(ply));
+  // The default 20 bits moves some of them onto the grid.
+  ASSERT_EQ(runCli("-q run " + config("grid").string()).exitCode, 0);
+  EXPECT_NE(positions(readDracoMesh(scratch / "grid" / "surface.drc")), positions(ply));
+  const auto bad = runCli("run " + config("bad").string() + " --set output.draco_quantization_bits=31");
+  EXPECT_EQ(bad.exitCode, 2) << bad.output;
+  EXPECT_NE(bad.output.find("draco_quantization_bits"), std::string::npos) << bad.output;
+}
+
 TEST_F(RunCli, PerFacetAndInMemorySimplificationAgreeWithinFivePercent) {
   // 40 grains rather than the fixture's 14: on 14 grains the two counts
   // differ by up to 7.5% from seed to seed, on 40 by at most 2.3% (5 seeds).
@@ -381,6 +402,31 @@ TEST_F(RunCli, ResumeWithAnotherConfigurationIsRefused) {
   const auto resumed = runCli("run " + path.string() + " --resume --set interpolate.seed=9");
   EXPECT_EQ(resumed.exitCode, 2) << resumed.output;
   EXPECT_NE(resumed.output.find("another configuration"), std::string::npos) << resumed.output;
+}
+
+TEST_F(RunCli, ResumeWithADamagedManifestIsAnInputError) {
+  const fs::path path = config("damaged");
+  ASSERT_EQ(runCli("run " + path.string() + " --max-time 0.000001").exitCode, 5);
+  const fs::path manifest = scratch / "damaged" / "work" / "manifest.json";
+  ASSERT_TRUE(fs::exists(manifest));
+  for (const char* text : {"{\"units\": ", "[1, 2]", "{\"fingerprint\": \"x\", \"units\": 3}"}) {
+    std::ofstream(manifest) << text;
+    const auto resumed = runCli("run " + path.string() + " --resume");
+    EXPECT_EQ(resumed.exitCode, 3) << text << ": " << resumed.output;
+    EXPECT_NE(resumed.output.find("manifest.json"), std::string::npos) << resumed.output;
+    EXPECT_NE(resumed.output.find("remove the work folder"), std::string::npos) << resumed.output;
+  }
+}
+
+TEST_F(RunCli, LogLevelKeySetsTheLogOutputAndVerbosityShiftsIt) {
+  const fs::path path = config("logged", "[log]\nlevel = \"warn\"\n");
+  const auto quiet = runCli("--no-progress run " + path.string() + " --stop-after volume");
+  ASSERT_EQ(quiet.exitCode, 0) << quiet.output;
+  EXPECT_EQ(quiet.output.find("[I]"), std::string::npos) << quiet.output;
+  const auto shifted = runCli("-v --no-progress run " + path.string() + " --stop-after volume --resume");
+  ASSERT_EQ(shifted.exitCode, 0) << shifted.output;
+  EXPECT_NE(shifted.output.find("[I]"), std::string::npos) << shifted.output;
+  EXPECT_EQ(shifted.output.find("[D]"), std::string::npos) << shifted.output;
 }
 
 TEST_F(RunCli, TooSmallMemoryLimitFailsEarlyWithExitFour) {

@@ -3,9 +3,9 @@
 // facet, once extracted and simplified on its own, is kept here with its
 // hooks (the triangles at triple lines, locked while the facet was simplified)
 // until the glue pass joins all facets through their shared, deterministically
-// numbered triple-line vertices. An LMDB environment (crash-safe: a batch of
-// facets is one transaction, so after a crash or kill -9 the store holds
-// whole batches only), keyed by facet id.
+// numbered triple-line vertices. An LMDB environment keyed by facet id,
+// crash-safe: records are written in transactions (FacetPutOptions), so
+// after a crash or kill -9 the store holds whole records only.
 #include <cstdint>
 #include <filesystem>
 #include <functional>

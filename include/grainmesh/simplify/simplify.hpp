@@ -44,8 +44,8 @@
 namespace grainmesh {
 
 struct SimplifyOptions {
-  // Bilaplacian smoothing of the neighbours of every merged vertex (and of
-  // the merged vertex itself).
+  // Bilaplacian smoothing of every merged vertex (and of its neighbours with
+  // smoothNeighbours).
   bool smoothing = true;
   // Smooth the merged vertex's neighbours too (the paper), not just it. Off by
   // default: about four times fewer smoothing moves (each costs as much as a
@@ -87,7 +87,7 @@ struct SimplifyOptions {
   std::optional<std::array<int32_t, 2>> confineToLabels;
   // Optional early stop: no more collapses once the live triangle count is
   // at most this (0: none; simplification stops when nothing more can go).
-  // Exact in a serial run; a parallel run checks it between phases.
+  // A target makes the run serial, so the stop is exact.
   int64_t targetTriangles = 0;
   // Slab parallelism: slabs of this many index cells (12 voxels) along the
   // longest axis, narrowed (to 3 cells at least) where that axis has fewer

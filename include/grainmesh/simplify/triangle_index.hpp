@@ -1,11 +1,11 @@
 #pragma once
-// A uniform grid of cells over the domain box listing the triangles whose
-// bounding box meets each cell, updated as the simplifier edits the mesh: the
-// candidates of the self-intersection test (surfaces of different facets must
-// not cross). Cell coordinates come from one monotone function of the world
-// coordinate, so a point common to two triangles lies in a cell both list, and
-// slabs of whole cells can be edited by different threads without sharing a
-// cell (simplify.cpp).
+// A uniform grid of cells over a box (the simplifier gives the mesh's)
+// listing the triangles whose bounding box meets each cell, updated as the
+// simplifier edits the mesh: the candidates of the self-intersection test
+// (surfaces of different facets must not cross). Cell coordinates come from
+// one monotone function of the world coordinate, so a point common to two
+// triangles lies in a cell both list, and slabs of whole cells can be edited
+// by different threads without sharing a cell (simplify.cpp).
 #include <array>
 #include <cstdint>
 #include <vector>
