@@ -132,7 +132,7 @@ void run(InterpolateArguments& arguments, const GlobalOptions& global) {
   report["seconds"] = result.seconds;
   report["peak_memory_bytes"] = result.peakMemoryBytes;
   if (options.method == InterpolationMethod::kPotts) {
-    report["optical"] = toString(resolveOpticalMode(options.optical, sparse->header().hasOptical));
+    report["optical"] = toString(resolveOpticalMode(options.optical, greyOf(sparse->header())));
     report["init"] = toString(options.init);
     report["neighbours"] = toString(options.neighbourWeighting);
     report["temperature"] = options.temperature;

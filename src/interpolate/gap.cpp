@@ -9,7 +9,7 @@
 
 namespace grainmesh {
 
-Gap makeGap(int64_t nx, int64_t ny, int64_t lowerSlice, int64_t upperSlice, bool withGrey,
+Gap makeGap(int64_t nx, int64_t ny, int64_t lowerSlice, int64_t upperSlice, GreyValues grey,
             std::array<double, 3> spacing) {
   Gap gap;
   gap.nx = nx;
@@ -18,7 +18,7 @@ Gap makeGap(int64_t nx, int64_t ny, int64_t lowerSlice, int64_t upperSlice, bool
   gap.upperSlice = upperSlice;
   gap.spacing = spacing;
   gap.labels.assign(static_cast<size_t>(gap.depth() * gap.sliceVoxels()), kUnknownLabel);
-  if (withGrey) gap.grey.assign(gap.labels.size(), 0.0f);
+  if (grey == GreyValues::kPresent) gap.grey.assign(gap.labels.size(), 0.0f);
   return gap;
 }
 

@@ -179,7 +179,7 @@ InterpolateResult interpolate(VolumeReader& sparse, VolumeWriter& out, const Int
     }
   }
   const bool hasGrey = header.hasOptical;
-  if (options.method == InterpolationMethod::kPotts) resolveOpticalMode(options.optical, hasGrey);
+  if (options.method == InterpolationMethod::kPotts) resolveOpticalMode(options.optical, greyOf(header));
 
   if (known.front() > 0) {
     spdlog::warn("{}: slices {} lie before the first known slice {}; they are copies of it", sparse.source(),
@@ -375,15 +375,14 @@ std::vector<GapUnit> interpolationGaps(const VolumeHeader& sparse) {
 SolvedGap solveInterpolationGap(VolumeReader& sparse, const GapUnit& unit, const InterpolateOptions& options) {
   validateInterpolateOptions(options);
   const VolumeHeader& header = sparse.header();
-  const bool hasGrey = header.hasOptical;
-  if (options.method == InterpolationMethod::kPotts) resolveOpticalMode(options.optical, hasGrey);
+  if (options.method == InterpolationMethod::kPotts) resolveOpticalMode(options.optical, greyOf(header));
   const int64_t n = header.dims.sliceVoxels();
   SolvedGap solved;
   Gap& gap = solved.gap;
-  gap = makeGap(header.dims.nx, header.dims.ny, unit.lowerSlice, unit.upperSlice, hasGrey, header.spacing);
+  gap = makeGap(header.dims.nx, header.dims.ny, unit.lowerSlice, unit.upperSlice, greyOf(header), header.spacing);
   sparse.readLabels(unit.lowerSlice, std::span<int32_t>(gap.slice(0), static_cast<size_t>(n)));
   sparse.readLabels(unit.upperSlice, std::span<int32_t>(gap.slice(gap.depth() - 1), static_cast<size_t>(n)));
-  for (int64_t z = unit.lowerSlice; z <= unit.upperSlice && hasGrey; ++z) {
+  for (int64_t z = unit.lowerSlice; z <= unit.upperSlice && header.hasOptical; ++z) {
     sparse.readOptical(z, std::span<float>(gap.grey.data() + (z - unit.lowerSlice) * n, static_cast<size_t>(n)));
   }
   struct ScratchGuard {

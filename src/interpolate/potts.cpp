@@ -523,7 +523,8 @@ void clearPottsScratch() {
   scratchPool.clear();
 }
 
-OpticalMode resolveOpticalMode(OpticalMode mode, bool hasGrey) {
+OpticalMode resolveOpticalMode(OpticalMode mode, GreyValues grey) {
+  const bool hasGrey = grey == GreyValues::kPresent;
   if (mode == OpticalMode::kAuto) return hasGrey ? OpticalMode::kPositive : OpticalMode::kNone;
   if (mode != OpticalMode::kNone && !hasGrey) {
     throw ConfigError(std::string("optical mode '") + std::string(toString(mode)) +
@@ -535,7 +536,7 @@ OpticalMode resolveOpticalMode(OpticalMode mode, bool hasGrey) {
 namespace {
 
 void fillOpticalCoefficient(const Gap& gap, const InterpolateOptions& options, std::vector<float>& u) {
-  const OpticalMode mode = resolveOpticalMode(options.optical, !gap.grey.empty());
+  const OpticalMode mode = resolveOpticalMode(options.optical, gap.grey.empty() ? GreyValues::kAbsent : GreyValues::kPresent);
   u.clear();
   if (mode == OpticalMode::kNone) return;
   const float w = static_cast<float>(options.opticalWeight);

@@ -236,7 +236,7 @@ class Hdf5VolumeReader final : public VolumeReader {
     }
     std::lock_guard lock(detail::hdf5Mutex());
     readRawLabels(z, labels);
-    detail::validateLabelSlice(source_, z, labels, known, header_.dims.nx);
+    detail::validateLabelSlice(source_, header_, z, labels);
   }
 
   void readOptical(int64_t z, std::span<float> grey) override {

@@ -41,8 +41,10 @@ void validateGeometry(const std::string& source, const VolumeHeader& header) {
   }
 }
 
-void validateLabelSlice(const std::string& source, int64_t z, std::span<const int32_t> labels,
-                        bool known, int64_t nx) {
+void validateLabelSlice(const std::string& source, const VolumeHeader& header, int64_t z,
+                        std::span<const int32_t> labels) {
+  const bool known = header.isKnown(z);
+  const int64_t nx = header.dims.nx;
   for (size_t i = 0; i < labels.size(); ++i) {
     const int32_t label = labels[i];
     const bool bad = known ? label < kVoidLabel : label != kUnknownLabel;

@@ -16,10 +16,10 @@ void normalizeKnownSlices(const std::string& source, int64_t nz, std::vector<int
 // Spacing must be finite and positive, origin finite, dims positive.
 void validateGeometry(const std::string& source, const VolumeHeader& header);
 
-// A known slice holds labels >= -1 only (-1 is void); an unknown slice is
-// all kUnknownLabel.
-void validateLabelSlice(const std::string& source, int64_t z, std::span<const int32_t> labels,
-                        bool known, int64_t nx);
+// Slice z of a volume of `header`: a known slice holds labels >= -1 only
+// (-1 is void); an unknown slice is all kUnknownLabel.
+void validateLabelSlice(const std::string& source, const VolumeHeader& header, int64_t z,
+                        std::span<const int32_t> labels);
 
 // Grey values must be finite and in [0, 1].
 void validateGreySlice(const std::string& source, int64_t z, std::span<const float> grey, int64_t nx);

@@ -21,7 +21,7 @@ class VdbVolumeReader final : public VolumeReader {
   std::string source() const override { return source_; }
   void readLabels(int64_t z, std::span<int32_t> labels) override {
     volume_.labelSlice(z, labels);
-    detail::validateLabelSlice(source_, z, labels, header_.isKnown(z), header_.dims.nx);
+    detail::validateLabelSlice(source_, header_, z, labels);
   }
   void readOptical(int64_t z, std::span<float> grey) override {
     if (!header_.hasOptical) throw Error(source_ + ": no optical grid to read");

@@ -13,14 +13,13 @@ MeshMerger::MeshMerger(SurfaceMesh& mesh) : mesh_(mesh) {
   for (size_t v = 0; v < mesh.vertexIds.size(); ++v) indexOfId_.emplace(mesh.vertexIds[v], static_cast<int32_t>(v));
 }
 
-int32_t MeshMerger::addVertex(uint64_t id, const Vec3& position, bool* inserted) {
+MeshMerger::AddedVertex MeshMerger::addVertex(uint64_t id, const Vec3& position) {
   auto [it, isNew] = indexOfId_.try_emplace(id, static_cast<int32_t>(mesh_.vertices.size()));
   if (isNew) {
     mesh_.vertices.push_back(position);
     mesh_.vertexIds.push_back(id);
   }
-  if (inserted) *inserted = isNew;
-  return it->second;
+  return {it->second, isNew};
 }
 
 void MeshMerger::append(const SurfaceMesh& piece) {
@@ -28,7 +27,7 @@ void MeshMerger::append(const SurfaceMesh& piece) {
     throw std::invalid_argument("appendMeshMergingIds: both meshes need one id per vertex");
   }
   std::vector<int32_t> remap(piece.vertices.size());
-  for (size_t v = 0; v < piece.vertices.size(); ++v) remap[v] = addVertex(piece.vertexIds[v], piece.vertices[v]);
+  for (size_t v = 0; v < piece.vertices.size(); ++v) remap[v] = addVertex(piece.vertexIds[v], piece.vertices[v]).index;
   for (const auto& triangle : piece.triangles) {
     mesh_.triangles.push_back({remap[triangle[0]], remap[triangle[1]], remap[triangle[2]]});
   }

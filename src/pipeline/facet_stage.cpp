@@ -190,7 +190,7 @@ int64_t routeTriangles(const ExtractResult& piece, const SurfaceVertexLattice& l
     std::array<int32_t, 3> local{};
     for (int c = 0; c < 3; ++c) {
       const int32_t v = mesh.triangles[t][c];
-      local[c] = facet.merger.addVertex(mesh.vertexIds[v], mesh.vertices[v]);
+      local[c] = facet.merger.addVertex(mesh.vertexIds[v], mesh.vertices[v]).index;
     }
     facet.mesh.triangles.push_back(local);
     facet.mesh.triangleLabels.push_back(mesh.triangleLabels[t]);
@@ -478,9 +478,9 @@ SurfaceMesh glueFacets(const FacetStore& store, GlueStats* stats) {
     const SurfaceMesh& mesh = record.mesh;
     std::vector<int32_t> remap(mesh.vertices.size());
     for (size_t v = 0; v < mesh.vertices.size(); ++v) {
-      bool inserted = false;
-      remap[v] = merger.addVertex(mesh.vertexIds[v], mesh.vertices[v], &inserted);
-      if (inserted) continue;
+      const MeshMerger::AddedVertex added = merger.addVertex(mesh.vertexIds[v], mesh.vertices[v]);
+      remap[v] = added.index;
+      if (added.inserted) continue;
       ++shared;
       if (glued.vertices[remap[v]] != mesh.vertices[v]) {
         throw InputError(fmt::format("glue: facet {} moved shared vertex {} (a hook vertex must stay fixed)", facetId,

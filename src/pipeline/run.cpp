@@ -152,15 +152,24 @@ constexpr int64_t kOpenTriangleBytes = 128;
 constexpr int64_t kGluedTriangleBytes = 300;  // glued mesh plus the simplifier's working set
 constexpr double kGluedFraction = 0.6;        // per-facet output / midpoint triangles
 
-// `perFacetSimplify`: facets are simplified alone before the glue (which
-// then holds about kGluedFraction of the midpoint triangles, else all).
-// `tileCubes` > 0: the per-facet stage sweeps xy tiles of that many cubes
-// (FacetStageOptions::tileCubes), so only one tile's facets are open.
-MemoryPlan planMemory(const VolumeHeader& header, const FacetIndex& index, int64_t chunkLayers, bool simplify,
-                      bool perFacetSimplify, int64_t tileCubes) {
+// What the memory plan depends on beyond the volume and its facet index.
+struct MemoryPlanOptions {
+  int64_t chunkLayers = 0;
+  bool simplify = true;          // simplify.enabled
+  // simplify.per_facet: facets are simplified alone before the glue (which
+  // then holds about kGluedFraction of the midpoint triangles, else all).
+  bool perFacetSimplify = true;
+  // > 0: the per-facet stage sweeps xy tiles of that many cubes
+  // (FacetStageOptions::tileCubes), so only one tile's facets are open.
+  int64_t tileCubes = 0;
+};
+
+MemoryPlan planMemory(const VolumeHeader& header, const FacetIndex& index, const MemoryPlanOptions& options) {
+  const int64_t chunkLayers = options.chunkLayers, tileCubes = options.tileCubes;
+  const bool simplify = options.simplify;
   MemoryPlan plan;
   plan.tileCubes = tileCubes;
-  plan.gluedFraction = perFacetSimplify ? kGluedFraction : 1.0;
+  plan.gluedFraction = options.perFacetSimplify ? kGluedFraction : 1.0;
   const Dims& d = header.dims;
   const int64_t sliceBytes = (d.nx + 2) * (d.ny + 2) * 4;
   int64_t tallest = 0;
@@ -456,12 +465,15 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
   // The per-facet stage sweeps whole slices when its open facets fit the
   // budget, else xy tiles as large as the budget allows.
   const int64_t configuredTile = config.getInt("simplify.facet_tile_voxels");
-  MemoryPlan plan = planMemory(header, index, chunkLayers, simplify, perFacetSimplify, configuredTile);
+  MemoryPlanOptions planOptions{
+      .chunkLayers = chunkLayers, .simplify = simplify, .perFacetSimplify = perFacetSimplify, .tileCubes = configuredTile};
+  MemoryPlan plan = planMemory(header, index, planOptions);
   if (configuredTile == 0) {
     for (int64_t tile : {1024, 512, 256, 128, 64, 32}) {
       if (kBaseBytes + plan.windowBytes + plan.openFacetBytes <= memoryLimit) break;
       if (tile > std::max(header.dims.nx, header.dims.ny)) continue;
-      plan = planMemory(header, index, chunkLayers, simplify, perFacetSimplify, tile);
+      planOptions.tileCubes = tile;
+      plan = planMemory(header, index, planOptions);
     }
   }
   stageReport("facet_index", since(indexStart),

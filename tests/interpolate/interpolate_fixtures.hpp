@@ -53,7 +53,7 @@ inline AccuracyScore scoreAgainst(MemoryVolume& result, MemoryVolume& truth, con
 // for x < edge, label 2 beyond.
 inline Gap makeMovingPlaneGap(int64_t nx, int64_t ny, int64_t unknown, int64_t lowerEdge, int64_t upperEdge,
                               bool withGrey = false) {
-  Gap gap = makeGap(nx, ny, 0, unknown + 1, withGrey);
+  Gap gap = makeGap(nx, ny, 0, unknown + 1, withGrey ? GreyValues::kPresent : GreyValues::kAbsent);
   for (int64_t y = 0; y < ny; ++y) {
     for (int64_t x = 0; x < nx; ++x) {
       gap.slice(0)[y * nx + x] = x < lowerEdge ? 1 : 2;

@@ -14,7 +14,7 @@ using testing::edgeOf;
 using testing::makeMovingPlaneGap;
 
 TEST(InterpolateGap, MakeGapHasBothKnownSlicesAndUnknownBetween) {
-  const Gap gap = makeGap(5, 4, 10, 14, true, {0.5, 0.5, 2.0});
+  const Gap gap = makeGap(5, 4, 10, 14, GreyValues::kPresent, {0.5, 0.5, 2.0});
   EXPECT_EQ(gap.depth(), 5);
   EXPECT_EQ(gap.unknownSlices(), 3);
   EXPECT_EQ(gap.labels.size(), 5u * 20u);
@@ -67,7 +67,7 @@ TEST(InterpolateGap, KnownSlicesAreNeverWritten) {
 TEST(InterpolateGap, RegionOfOneSliceOnlyGrowsFromIt) {
   // Label 3, a 6x6 square, exists only in the upper slice: the distance and
   // linear rules let it appear near that slice, never next to the lower one.
-  Gap distance = makeGap(20, 20, 0, 5, false);
+  Gap distance = makeGap(20, 20, 0, 5, GreyValues::kAbsent);
   for (int64_t i = 0; i < 400; ++i) {
     distance.slice(0)[i] = 1;
     const int64_t x = i % 20, y = i / 20;
@@ -86,7 +86,7 @@ TEST(InterpolateGap, RegionOfOneSliceOnlyGrowsFromIt) {
 }
 
 TEST(InterpolateGap, LabelsComeFromTheBracketingSlices) {
-  Gap gap = makeGap(12, 12, 0, 4, false);
+  Gap gap = makeGap(12, 12, 0, 4, GreyValues::kAbsent);
   for (int64_t i = 0; i < 144; ++i) {
     gap.slice(0)[i] = static_cast<int32_t>((i % 12) / 4);        // 0, 1, 2 in stripes along x
     gap.slice(4)[i] = static_cast<int32_t>(10 + (i / 12) / 6);   // 10, 11 in halves along y

@@ -19,7 +19,7 @@ using testing::makeMovingPlaneGap;
 // The second gap (known slices 5 and 10) of a small Voronoi case, with grey.
 Gap voronoiGap(uint64_t seed = 3) {
   testing::SynthCase synth = testing::makeVoronoiCase({48, 40, 11}, seed);
-  Gap gap = makeGap(48, 40, 5, 10, true);
+  Gap gap = makeGap(48, 40, 5, 10, GreyValues::kPresent);
   const int64_t n = gap.sliceVoxels();
   for (int64_t z = 5; z <= 10; ++z) {
     synth.sparse.readOptical(z, std::span<float>(gap.grey.data() + (z - 5) * n, n));
@@ -68,7 +68,7 @@ TEST(InterpolatePotts, FrozenVoxelsKeepTheLabelBothSlicesAgreeOn) {
 }
 
 TEST(InterpolatePotts, UniformGapConvergesAfterOneQuenchSweep) {
-  Gap gap = makeGap(20, 20, 0, 5, false);
+  Gap gap = makeGap(20, 20, 0, 5, GreyValues::kAbsent);
   std::fill(gap.labels.begin(), gap.labels.end(), 7);
   InterpolateOptions options;
   options.init = PottsInit::kRandom;
@@ -188,7 +188,7 @@ TEST(InterpolatePotts, DifferentSeedsGiveDifferentSamples) {
 }
 
 TEST(InterpolatePotts, OpticalCoefficientModes) {
-  Gap gap = makeGap(8, 4, 0, 2, true);
+  Gap gap = makeGap(8, 4, 0, 2, GreyValues::kPresent);
   for (size_t i = 0; i < gap.grey.size(); ++i) gap.grey[i] = (i % 8) < 4 ? 0.2f : 0.8f;  // a step along x
   InterpolateOptions options;
   options.optical = OpticalMode::kPositive;
@@ -214,7 +214,7 @@ TEST(InterpolatePotts, OpticalCoefficientModes) {
   options.optical = OpticalMode::kAuto;
   EXPECT_EQ(opticalCoefficient(gap, options).size(), gap.grey.size());  // auto = positive with grey
 
-  Gap noGrey = makeGap(8, 4, 0, 2, false);
+  Gap noGrey = makeGap(8, 4, 0, 2, GreyValues::kAbsent);
   EXPECT_TRUE(opticalCoefficient(noGrey, options).empty());  // auto = none without grey
   options.optical = OpticalMode::kPositive;
   EXPECT_THROW(opticalCoefficient(noGrey, options), ConfigError);

@@ -26,7 +26,7 @@ TEST(WorkUnits, AGapUnitRoundTripsAndRefusesAnotherGap) {
   const fs::path path = gapUnitPath(scratch.path(), gaps[1]);
   EXPECT_EQ(path.filename(), "gap-5-10.bin");
   writeGapUnit(path, solved);
-  Gap read = makeGap(24, 20, 5, 10, false);
+  Gap read = makeGap(24, 20, 5, 10, GreyValues::kAbsent);
   PottsGapResult potts;
   readGapUnit(path, read, potts);
   for (int64_t z = 1; z + 1 < read.depth(); ++z) {
@@ -36,7 +36,7 @@ TEST(WorkUnits, AGapUnitRoundTripsAndRefusesAnotherGap) {
   EXPECT_EQ(potts.gap.quenchSweeps, solved.potts.gap.quenchSweeps);
   ASSERT_EQ(potts.sweeps.size(), solved.potts.sweeps.size());
   EXPECT_EQ(potts.sweeps.back().accepted, solved.potts.sweeps.back().accepted);
-  Gap other = makeGap(24, 20, 0, 5, false);
+  Gap other = makeGap(24, 20, 0, 5, GreyValues::kAbsent);
   EXPECT_THROW(readGapUnit(path, other, potts), InputError);
   fs::resize_file(path, fs::file_size(path) - 3);
   EXPECT_THROW(readGapUnit(path, read, potts), InputError);

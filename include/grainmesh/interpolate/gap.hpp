@@ -27,8 +27,12 @@ struct Gap {
   const int32_t* slice(int64_t localZ) const { return labels.data() + localZ * sliceVoxels(); }
 };
 
-// Allocates a gap of the given geometry, labels set to kUnknownLabel.
-Gap makeGap(int64_t nx, int64_t ny, int64_t lowerSlice, int64_t upperSlice, bool withGrey,
+// Whether grey (optical) values come with the labels.
+enum class GreyValues { kAbsent, kPresent };
+
+// Allocates a gap of the given geometry, labels set to kUnknownLabel (and
+// room for grey values when kPresent).
+Gap makeGap(int64_t nx, int64_t ny, int64_t lowerSlice, int64_t upperSlice, GreyValues grey,
             std::array<double, 3> spacing = {1.0, 1.0, 1.0});
 
 // Copy the nearest known slice into each unknown slice (ties go to the lower one).

@@ -145,7 +145,12 @@ struct InterpolateResult {
 
 // kAuto resolved against whether grey values exist; throws ConfigError when a
 // grey-based mode is asked for without grey values.
-OpticalMode resolveOpticalMode(OpticalMode mode, bool hasGrey);
+OpticalMode resolveOpticalMode(OpticalMode mode, GreyValues grey);
+
+// Whether a volume of this header carries grey values.
+inline GreyValues greyOf(const VolumeHeader& header) {
+  return header.hasOptical ? GreyValues::kPresent : GreyValues::kAbsent;
+}
 
 // Header of the interpolated volume: same geometry, every slice known.
 VolumeHeader interpolatedHeader(const VolumeHeader& sparse);

@@ -15,9 +15,12 @@ class MeshMerger {
   // Merges into `mesh`, which must have one id per vertex (its ids are indexed
   // once here). Throws std::invalid_argument otherwise.
   explicit MeshMerger(SurfaceMesh& mesh);
-  // Index of the vertex with `id`, appended at `position` when new;
-  // `inserted` (if given) says which.
-  int32_t addVertex(uint64_t id, const Vec3& position, bool* inserted = nullptr);
+  // The vertex with `id`: its index, appended at `position` when new.
+  struct AddedVertex {
+    int32_t index;
+    bool inserted;  // new (else the id was seen before)
+  };
+  AddedVertex addVertex(uint64_t id, const Vec3& position);
   // Appends every triangle of `piece` (which needs vertexIds), in order.
   void append(const SurfaceMesh& piece);
   SurfaceMesh& mesh() { return mesh_; }
