@@ -331,17 +331,19 @@ void addStats(ExtractStats& total, const ExtractStats& layer) {
 }
 
 // Finished layer jobs keep their buffers' capacity for the next layers, so
-// meshing touches no fresh memory after the first few layers.
+// meshing touches no fresh memory after the first few layers. The pool owns
+// every job and the pipeline passes raw pointers: oneTBB drops the items in
+// flight without destroying them when a filter throws (util/pipeline_items.hpp).
 class JobPool {
  public:
-  std::shared_ptr<LayerJob> take() {
+  LayerJob* take() {
     std::lock_guard lock(mutex_);
-    if (free_.empty()) return std::make_shared<LayerJob>();
-    auto job = std::move(free_.back());
+    if (free_.empty()) return all_.emplace_back(std::make_unique<LayerJob>()).get();
+    LayerJob* job = free_.back();
     free_.pop_back();
     return job;
   }
-  void give(std::shared_ptr<LayerJob> job) {
+  void give(LayerJob* job) {
     job->ids.clear();
     job->triangles.clear();
     job->labels.clear();
@@ -349,12 +351,13 @@ class JobPool {
     job->lower.reset();
     job->upper.reset();
     std::lock_guard lock(mutex_);
-    free_.push_back(std::move(job));
+    free_.push_back(job);
   }
 
  private:
   std::mutex mutex_;
-  std::vector<std::shared_ptr<LayerJob>> free_;
+  std::vector<std::unique_ptr<LayerJob>> all_;
+  std::vector<LayerJob*> free_;
 };
 
 // Grows `vector` to hold `needed` elements, reserving `estimate` (virtual
@@ -375,17 +378,18 @@ class LayerStitcher {
  public:
   LayerStitcher(SurfaceMesh& mesh, JobPool& pool, int64_t layers) : mesh_(mesh), pool_(pool), layers_(layers) {}
 
-  void add(std::shared_ptr<LayerJob> job) {
+  void add(LayerJob* job) {
     if (pending_) {
-      flush(*pending_, job.get());
-      pool_.give(std::move(pending_));
+      flush(*pending_, job);
+      pool_.give(pending_);
     }
-    pending_ = std::move(job);
+    pending_ = job;
   }
   void finish(const SurfaceVertexLattice& lattice) {
     if (pending_) {
       flush(*pending_, nullptr);
-      pool_.give(std::move(pending_));
+      pool_.give(pending_);
+      pending_ = nullptr;
     }
     const size_t vertexCount = mesh_.vertexIds.size();
     reserveLarge(mesh_.vertices, vertexCount);
@@ -442,7 +446,7 @@ class LayerStitcher {
   int64_t layers_;
   int64_t flushed_ = 0;
   size_t maxTriangles_ = 0, maxVertices_ = 0;
-  std::shared_ptr<LayerJob> pending_;
+  LayerJob* pending_ = nullptr;
   std::vector<int32_t> shared_;
   ExtractStats stats_;
 };
@@ -509,14 +513,14 @@ ExtractResult extractMidpointSurface(VolumeReader& volume, const ExtractOptions&
 
   tbb::parallel_pipeline(
       static_cast<size_t>(tokens),
-      tbb::make_filter<void, std::shared_ptr<LayerJob>>(
+      tbb::make_filter<void, LayerJob*>(
           tbb::filter_mode::serial_in_order,
-          [&](tbb::flow_control& control) -> std::shared_ptr<LayerJob> {
+          [&](tbb::flow_control& control) -> LayerJob* {
             if (nextLayer >= resolved.layerEnd) {
               control.stop();
               return nullptr;
             }
-            auto job = pool.take();
+            LayerJob* job = pool.take();
             job->layer = nextLayer;
             job->lower = previous ? previous : readPaddedSlice(volume, nextLayer - 1, constVoid, readBuffer);
             job->upper = readPaddedSlice(volume, nextLayer, constVoid, readBuffer);
@@ -524,17 +528,17 @@ ExtractResult extractMidpointSurface(VolumeReader& volume, const ExtractOptions&
             ++nextLayer;
             return job;
           }) &
-          tbb::make_filter<std::shared_ptr<LayerJob>, std::shared_ptr<LayerJob>>(
+          tbb::make_filter<LayerJob*, LayerJob*>(
               tbb::filter_mode::parallel,
-              [&](std::shared_ptr<LayerJob> job) {
+              [&](LayerJob* job) {
                 mesher.mesh(*job, scratch.local());
                 job->lower.reset();
                 job->upper.reset();
                 return job;
               }) &
-          tbb::make_filter<std::shared_ptr<LayerJob>, void>(tbb::filter_mode::serial_in_order,
-                                                            [&](std::shared_ptr<LayerJob> job) {
-                                                              stitcher.add(std::move(job));
+          tbb::make_filter<LayerJob*, void>(tbb::filter_mode::serial_in_order,
+                                                            [&](LayerJob* job) {
+                                                              stitcher.add(job);
                                                               progress.update(++done);
                                                             }));
   stitcher.finish(SurfaceVertexLattice(header));

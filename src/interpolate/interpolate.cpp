@@ -19,6 +19,7 @@
 #include "grainmesh/errors.hpp"
 #include "grainmesh/interpolate/potts.hpp"
 #include "grainmesh/util/memory.hpp"
+#include "grainmesh/util/pipeline_items.hpp"
 #include "interpolate/scratch.hpp"
 
 namespace grainmesh {
@@ -251,17 +252,18 @@ InterpolateResult interpolate(VolumeReader& sparse, VolumeWriter& out, const Int
   progress.begin("interpolate", nz);
   int64_t written = 0;
   std::vector<float> greySlice(hasGrey ? n : 0);
+  PipelineItems<Unit> units;
   tbb::parallel_pipeline(
       static_cast<size_t>(gapsInFlight),
-      tbb::make_filter<void, std::shared_ptr<Unit>>(
+      tbb::make_filter<void, Unit*>(
           tbb::filter_mode::serial_in_order,
-          [&](tbb::flow_control& control) -> std::shared_ptr<Unit> {
+          [&](tbb::flow_control& control) -> Unit* {
             if (nextStep == steps.size()) {
               control.stop();
               return nullptr;
             }
             const Step step = steps[nextStep++];
-            auto unit = std::make_shared<Unit>();
+            Unit* unit = units.make();
             if (!step.isGap) {
               readKnown(step.b);
               unit->copyZ = step.a;
@@ -290,16 +292,16 @@ InterpolateResult interpolate(VolumeReader& sparse, VolumeWriter& out, const Int
             if (hasGrey) std::copy(cachedGrey.begin(), cachedGrey.end(), gap.grey.begin() + (gap.depth() - 1) * n);
             return unit;
           }) &
-          tbb::make_filter<std::shared_ptr<Unit>, std::shared_ptr<Unit>>(
+          tbb::make_filter<Unit*, Unit*>(
               tbb::filter_mode::parallel,
-              [&](std::shared_ptr<Unit> unit) {
+              [&](Unit* unit) {
                 if (!unit->isGap) return unit;
                 if (options.solvedElsewhere && options.solvedElsewhere(unit->gap, unit->potts)) return unit;
                 unit->potts = solveGap(unit->gap, options);
                 return unit;
               }) &
-          tbb::make_filter<std::shared_ptr<Unit>, void>(
-              tbb::filter_mode::serial_in_order, [&](std::shared_ptr<Unit> unit) {
+          tbb::make_filter<Unit*, void>(
+              tbb::filter_mode::serial_in_order, [&](Unit* unit) {
                 if (!unit->isGap) {
                   out.writeLabels(unit->copyZ, *unit->copyLabels);
                   if (hasGrey) out.writeOptical(unit->copyZ, unit->copyGrey);
@@ -343,6 +345,7 @@ InterpolateResult interpolate(VolumeReader& sparse, VolumeWriter& out, const Int
                   std::lock_guard lock(spareMutex);
                   if (spareGaps.size() < 2) spareGaps.push_back(std::move(unit->gap));
                 }
+                units.release(unit);
                 progress.update(written);
               }));
   progress.end();
