@@ -653,6 +653,13 @@ bool Worker::collides(ChangedTriangle& a, const std::array<int32_t, 3>& ia, cons
     // Sharing an edge: they meet off it only if B's third corner lies in A's plane.
     const int j = (sharing.maskB & 1) == 0 ? 0 : ((sharing.maskB & 2) == 0 ? 1 : 2);
     if (a.plane.side(*pb[j]) != 0) return false;
+    // (Nearly) in A's plane: apart when the corners lie across the edge.
+    const int i = (sharing.maskA & 1) == 0 ? 0 : ((sharing.maskA & 2) == 0 ? 1 : 2);
+    const Vec3& u = *a.p[static_cast<size_t>((i + 1) % 3)];
+    const Vec3& w = *a.p[static_cast<size_t>((i + 2) % 3)];
+    if (projectionsMeetOnlyOnEdge(u, w, *a.p[static_cast<size_t>(i)], *pb[j], dominantAxis(a.plane.normal()))) {
+      return false;
+    }
     return trianglesCollide(ia, a.p, ib, pb);
   }
   if (sharing.count == 1) {
@@ -674,6 +681,7 @@ bool Worker::collides(ChangedTriangle& a, const std::array<int32_t, 3>& ia, cons
       const int s2 = orient3dFiltered(c, d, a2, v);
       if (s1 != 0 && s2 != 0) return s2 == sd;
     }
+    if (projectionsMeetOnlyAtVertex(v, a1, a2, c, d, dominantAxis(a.plane.normal()))) return false;
     return trianglesCollide(ia, a.p, ib, pb);
   }
   // B's unshared corners strictly on one side of A's plane.

@@ -140,4 +140,56 @@ class TriangleFilter {
   std::array<int, 3> inside_{};
 };
 
+// orient2dProjected (mesh/predicates.hpp: the same axes and sign) from a
+// plain evaluation when Shewchuk's bound (ccwerrboundA) allows: +1 / -1
+// certain, 0 undecided.
+inline int orient2dProjectedFiltered(const Vec3& a, const Vec3& b, const Vec3& c, int dropped) {
+  const int x = (dropped + 1) % 3, y = (dropped + 2) % 3;
+  const double left = (a[x] - c[x]) * (b[y] - c[y]);
+  const double right = (a[y] - c[y]) * (b[x] - c[x]);
+  const double det = left - right;
+  const double bound = (3.0 + 16.0 * 0x1p-53) * 0x1p-53 * (std::fabs(left) + std::fabs(right));
+  return det > bound ? 1 : (-det > bound ? -1 : 0);
+}
+
+// The axis of the largest |normal| component: dropping it projects a
+// triangle of that normal onto a proper triangle.
+inline int dominantAxis(const Vec3& normal) {
+  const double x = std::fabs(normal[0]), y = std::fabs(normal[1]), z = std::fabs(normal[2]);
+  return x >= y && x >= z ? 0 : (y >= z ? 1 : 2);
+}
+
+// Triangles A = (v, a1, a2) and B = (v, c, d) meet only at v when their
+// projections onto a coordinate plane do, and one projection is a proper
+// triangle (the projection is then one-to-one on it): certain when a line
+// through v along an edge of one leaves the other's two far corners strictly
+// on its far side. Decides the (nearly) coplanar pairs of a flat region,
+// which the plane filters cannot, without the exact predicates.
+inline bool projectionsMeetOnlyAtVertex(const Vec3& v, const Vec3& a1, const Vec3& a2, const Vec3& c,
+                                        const Vec3& d, int dropped) {
+  const int sideA = orient2dProjectedFiltered(v, a1, a2, dropped);
+  if (sideA != 0) {
+    if (orient2dProjectedFiltered(v, a1, c, dropped) == -sideA && orient2dProjectedFiltered(v, a1, d, dropped) == -sideA)
+      return true;
+    if (orient2dProjectedFiltered(v, a2, c, dropped) == sideA && orient2dProjectedFiltered(v, a2, d, dropped) == sideA)
+      return true;
+  }
+  const int sideB = orient2dProjectedFiltered(v, c, d, dropped);
+  if (sideB != 0) {
+    if (orient2dProjectedFiltered(v, c, a1, dropped) == -sideB && orient2dProjectedFiltered(v, c, a2, dropped) == -sideB)
+      return true;
+    if (orient2dProjectedFiltered(v, d, a1, dropped) == sideB && orient2dProjectedFiltered(v, d, a2, dropped) == sideB)
+      return true;
+  }
+  return false;
+}
+
+// Triangles (u, w, a) and (u, w, b) sharing the edge uw meet only on it when
+// a and b project strictly to opposite sides of uw's line (the projection is
+// then one-to-one on the first, which must be a proper triangle there).
+inline bool projectionsMeetOnlyOnEdge(const Vec3& u, const Vec3& w, const Vec3& a, const Vec3& b, int dropped) {
+  const int sideA = orient2dProjectedFiltered(u, w, a, dropped);
+  return sideA != 0 && orient2dProjectedFiltered(u, w, b, dropped) == -sideA;
+}
+
 }  // namespace grainmesh
