@@ -465,8 +465,10 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
   // The per-facet stage sweeps whole slices when its open facets fit the
   // budget, else xy tiles as large as the budget allows.
   const int64_t configuredTile = config.getInt("simplify.facet_tile_voxels");
-  MemoryPlanOptions planOptions{
-      .chunkLayers = chunkLayers, .simplify = simplify, .perFacetSimplify = perFacetSimplify, .tileCubes = configuredTile};
+  MemoryPlanOptions planOptions{.chunkLayers = chunkLayers,
+                                .simplify = simplify,
+                                .perFacetSimplify = perFacetSimplify,
+                                .tileCubes = configuredTile};
   MemoryPlan plan = planMemory(header, index, planOptions);
   if (configuredTile == 0) {
     for (int64_t tile : {1024, 512, 256, 128, 64, 32}) {

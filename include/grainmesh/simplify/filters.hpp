@@ -159,6 +159,20 @@ inline int dominantAxis(const Vec3& normal) {
   return x >= y && x >= z ? 0 : (y >= z ? 1 : 2);
 }
 
+// The projections of the corners p and q lie strictly beyond one of the
+// lines through v along the edges (v, e1), (v, e2) of the triangle (v, e1, e2),
+// on the side away from it, and that triangle's projection is proper.
+inline bool wedgeSeparates(const Vec3& v, const Vec3& e1, const Vec3& e2, const Vec3& p, const Vec3& q,
+                           int dropped) {
+  const int side = orient2dProjectedFiltered(v, e1, e2, dropped);
+  if (side == 0) return false;
+  auto beyond = [&](const Vec3& edge, int away) {
+    return orient2dProjectedFiltered(v, edge, p, dropped) == away &&
+           orient2dProjectedFiltered(v, edge, q, dropped) == away;
+  };
+  return beyond(e1, -side) || beyond(e2, side);
+}
+
 // Triangles A = (v, a1, a2) and B = (v, c, d) meet only at v when their
 // projections onto a coordinate plane do, and one projection is a proper
 // triangle (the projection is then one-to-one on it): certain when a line
@@ -167,21 +181,7 @@ inline int dominantAxis(const Vec3& normal) {
 // which the plane filters cannot, without the exact predicates.
 inline bool projectionsMeetOnlyAtVertex(const Vec3& v, const Vec3& a1, const Vec3& a2, const Vec3& c,
                                         const Vec3& d, int dropped) {
-  const int sideA = orient2dProjectedFiltered(v, a1, a2, dropped);
-  if (sideA != 0) {
-    if (orient2dProjectedFiltered(v, a1, c, dropped) == -sideA && orient2dProjectedFiltered(v, a1, d, dropped) == -sideA)
-      return true;
-    if (orient2dProjectedFiltered(v, a2, c, dropped) == sideA && orient2dProjectedFiltered(v, a2, d, dropped) == sideA)
-      return true;
-  }
-  const int sideB = orient2dProjectedFiltered(v, c, d, dropped);
-  if (sideB != 0) {
-    if (orient2dProjectedFiltered(v, c, a1, dropped) == -sideB && orient2dProjectedFiltered(v, c, a2, dropped) == -sideB)
-      return true;
-    if (orient2dProjectedFiltered(v, d, a1, dropped) == sideB && orient2dProjectedFiltered(v, d, a2, dropped) == sideB)
-      return true;
-  }
-  return false;
+  return wedgeSeparates(v, a1, a2, c, d, dropped) || wedgeSeparates(v, c, d, a1, a2, dropped);
 }
 
 // Triangles (u, w, a) and (u, w, b) sharing the edge uw meet only on it when
