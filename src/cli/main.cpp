@@ -5,7 +5,6 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
-#include <array>
 #include <iostream>
 
 #include "cli/cli.hpp"
@@ -20,16 +19,10 @@ std::vector<CommandEntry>& commandRegistry() {
 }
 
 void applyLogLevel(const GlobalOptions& options, const std::string& base) {
-  static const std::array<spdlog::level::level_enum, 5> kLevels{spdlog::level::trace, spdlog::level::debug,
-                                                                spdlog::level::info, spdlog::level::warn,
-                                                                spdlog::level::err};
-  static const std::array<const char*, 5> kNames{"trace", "debug", "info", "warn", "error"};
-  int index = 2;
-  for (int i = 0; i < 5; ++i) {
-    if (base == kNames[static_cast<size_t>(i)]) index = i;
-  }
-  index = std::clamp(index - options.verbosity, 0, 4);
-  spdlog::set_level(kLevels[static_cast<size_t>(index)]);
+  // spdlog's levels run trace (0) .. err (4); the schema allows only those names.
+  const int level = std::clamp(static_cast<int>(spdlog::level::from_str(base)) - options.verbosity,
+                               static_cast<int>(spdlog::level::trace), static_cast<int>(spdlog::level::err));
+  spdlog::set_level(static_cast<spdlog::level::level_enum>(level));
 }
 
 }  // namespace grainmesh::cli

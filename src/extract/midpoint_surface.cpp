@@ -22,6 +22,7 @@
 
 #include "grainmesh/errors.hpp"
 #include "grainmesh/extract/tet_domain.hpp"
+#include "grainmesh/util/pipeline_items.hpp"
 
 namespace grainmesh {
 namespace {
@@ -331,14 +332,13 @@ void addStats(ExtractStats& total, const ExtractStats& layer) {
 }
 
 // Finished layer jobs keep their buffers' capacity for the next layers, so
-// meshing touches no fresh memory after the first few layers. The pool owns
-// every job and the pipeline passes raw pointers: oneTBB drops the items in
-// flight without destroying them when a filter throws (util/pipeline_items.hpp).
+// meshing touches no fresh memory after the first few layers. The jobs are
+// owned by `all_`, so the pipeline passes raw pointers (util/pipeline_items.hpp).
 class JobPool {
  public:
   LayerJob* take() {
     std::lock_guard lock(mutex_);
-    if (free_.empty()) return all_.emplace_back(std::make_unique<LayerJob>()).get();
+    if (free_.empty()) return all_.make();
     LayerJob* job = free_.back();
     free_.pop_back();
     return job;
@@ -356,7 +356,7 @@ class JobPool {
 
  private:
   std::mutex mutex_;
-  std::vector<std::unique_ptr<LayerJob>> all_;
+  PipelineItems<LayerJob> all_;
   std::vector<LayerJob*> free_;
 };
 

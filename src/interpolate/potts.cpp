@@ -536,7 +536,7 @@ OpticalMode resolveOpticalMode(OpticalMode mode, GreyValues grey) {
 namespace {
 
 void fillOpticalCoefficient(const Gap& gap, const InterpolateOptions& options, std::vector<float>& u) {
-  const OpticalMode mode = resolveOpticalMode(options.optical, gap.grey.empty() ? GreyValues::kAbsent : GreyValues::kPresent);
+  const OpticalMode mode = resolveOpticalMode(options.optical, greyOf(gap));
   u.clear();
   if (mode == OpticalMode::kNone) return;
   const float w = static_cast<float>(options.opticalWeight);

@@ -30,6 +30,9 @@ struct Gap {
 // Whether grey (optical) values come with the labels.
 enum class GreyValues { kAbsent, kPresent };
 
+// Whether the gap carries grey values.
+inline GreyValues greyOf(const Gap& gap) { return gap.grey.empty() ? GreyValues::kAbsent : GreyValues::kPresent; }
+
 // Allocates a gap of the given geometry, labels set to kUnknownLabel (and
 // room for grey values when kPresent).
 Gap makeGap(int64_t nx, int64_t ny, int64_t lowerSlice, int64_t upperSlice, GreyValues grey,
