@@ -46,7 +46,8 @@ class Hdf5MeshFile {
       : final_(std::move(finalName)), compressionLevel_(compressionLevel) {
     H5Id access(H5Pcreate(H5P_FILE_ACCESS));
     H5Pset_fclose_degree(access, H5F_CLOSE_STRONG);  // closing the file closes what a failure left open
-    file_ = H5Id(H5Fcreate(temporary.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, access));
+    H5Id creation = detail::untimedCreation(H5P_FILE_CREATE);
+    file_ = H5Id(H5Fcreate(temporary.c_str(), H5F_ACC_TRUNC, creation, access));
     if (!file_.valid()) fail("cannot create the file");
   }
   ~Hdf5MeshFile() { file_.reset(); }
@@ -54,7 +55,8 @@ class Hdf5MeshFile {
   hid_t file() const { return file_; }
 
   H5Id createGroup(hid_t parent, const std::string& name) {
-    H5Id group(H5Gcreate2(parent, name.c_str(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT));
+    H5Id creation = detail::untimedCreation(H5P_GROUP_CREATE);
+    H5Id group(H5Gcreate2(parent, name.c_str(), H5P_DEFAULT, creation, H5P_DEFAULT));
     if (!group.valid()) fail("cannot create group " + name);
     return group;
   }
@@ -93,7 +95,7 @@ class Hdf5MeshFile {
                  hsize_t components, const char* objectType) {
     const hsize_t shape[2] = {tuples, components};
     H5Id space(H5Screate_simple(2, shape, nullptr));
-    H5Id properties(H5Pcreate(H5P_DATASET_CREATE));
+    H5Id properties = detail::untimedCreation(H5P_DATASET_CREATE);
     if (compressionLevel_ > 0 && tuples > 0) {
       const hsize_t chunk[2] = {std::min(tuples, kChunkRows), components};
       H5Pset_chunk(properties, 2, chunk);
@@ -118,7 +120,8 @@ class Hdf5MeshFile {
     H5Tset_size(type, value.size() + 1);
     H5Tset_strpad(type, H5T_STR_NULLTERM);
     H5Id space(H5Screate(H5S_SCALAR));
-    H5Id dataset(H5Dcreate2(parent, name, type, space, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT));
+    H5Id properties = detail::untimedCreation(H5P_DATASET_CREATE);
+    H5Id dataset(H5Dcreate2(parent, name, type, space, H5P_DEFAULT, properties, H5P_DEFAULT));
     if (!dataset.valid() || H5Dwrite(dataset, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, value.c_str()) < 0) {
       fail(std::string("cannot write dataset ") + name);
     }
@@ -364,8 +367,7 @@ void writeDream3dSurfaceMesh(const std::filesystem::path& h5Path, const SurfaceM
   std::optional<AtomicOutputPath> xdmfOutput;
   if (options.writeXdmf) xdmfOutput.emplace(dream3dXdmfPath(h5Path));
   {
-    std::lock_guard lock(detail::hdf5Mutex());
-    detail::quietHdf5Errors();
+    detail::Hdf5Lock lock;
     Hdf5MeshFile file(h5Output.temporaryPath(), h5Path.string(), options.compressionLevel);
     const hid_t root = file.file();
     file.stringAttribute(root, "FileVersion", "7.0");
@@ -415,8 +417,7 @@ void writeDream3dSurfaceMesh(const std::filesystem::path& h5Path, const SurfaceM
 }
 
 SurfaceMesh readDream3dSurfaceMesh(const std::filesystem::path& h5Path, const Dream3dMeshReadOptions& options) {
-  std::lock_guard lock(detail::hdf5Mutex());
-  detail::quietHdf5Errors();
+  detail::Hdf5Lock lock;
   const Hdf5MeshReader file(h5Path);
   const std::string& source = file.source();
 

@@ -1,6 +1,7 @@
 #pragma once
-// Small RAII owner for HDF5 ids, and a global lock: Debian's libhdf5 is built
-// without thread safety, so every HDF5 call in grainmesh holds hdf5Mutex().
+// Small RAII owner for HDF5 ids, and a global lock: every HDF5 call in
+// grainmesh holds hdf5Mutex() (through Hdf5Lock), so the library is used as if
+// it were built without thread safety.
 #include <hdf5.h>
 
 #include <mutex>
@@ -10,8 +11,20 @@ namespace grainmesh::detail {
 
 std::recursive_mutex& hdf5Mutex();
 
-// Silences HDF5's own error printing once; grainmesh reports errors itself.
+// Silences HDF5's own error printing for the calling thread; grainmesh
+// reports errors itself. Debian's libhdf5 is built thread-safe, which makes
+// error stacks, and whether they are printed, per thread: a writer thread's
+// failed write (disk full) printed HDF5's whole stack to stderr.
 void quietHdf5Errors();
+
+// Holds hdf5Mutex() and quiets the calling thread's HDF5 errors.
+class Hdf5Lock {
+ public:
+  Hdf5Lock() : lock_(hdf5Mutex()) { quietHdf5Errors(); }
+
+ private:
+  std::lock_guard<std::recursive_mutex> lock_;
+};
 
 class H5Id {
  public:
@@ -42,5 +55,16 @@ class H5Id {
  private:
   hid_t id_ = H5I_INVALID_HID;
 };
+
+// A creation property list (H5P_FILE_CREATE, H5P_GROUP_CREATE,
+// H5P_DATASET_CREATE) without object times: HDF5 otherwise stamps every
+// object with the second it was written, so the same surface written twice
+// differed in a few bytes, and a resumed run's outputs were not
+// byte-identical to an uninterrupted run's.
+inline H5Id untimedCreation(hid_t listClass) {
+  H5Id list(H5Pcreate(listClass));
+  H5Pset_obj_track_times(list, false);
+  return list;
+}
 
 }  // namespace grainmesh::detail

@@ -25,12 +25,14 @@ std::recursive_mutex& hdf5Mutex() {
 
 void quietHdf5Errors() {
   static std::once_flag once;
-  std::call_once(once, [] {
-    // After a failed write (disk full) HDF5 1.10 can crash closing the broken
-    // dataset again at exit; the process is ending anyway, so skip its atexit.
-    H5dont_atexit();
+  // After a failed write (disk full) HDF5 1.10 can crash closing the broken
+  // dataset again at exit; the process is ending anyway, so skip its atexit.
+  std::call_once(once, [] { H5dont_atexit(); });
+  thread_local bool quiet = false;
+  if (!quiet) {
     H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
-  });
+    quiet = true;
+  }
 }
 
 }  // namespace detail
@@ -141,7 +143,7 @@ struct Hdf5Layout {
 class Hdf5VolumeReader final : public VolumeReader {
  public:
   Hdf5VolumeReader(const std::filesystem::path& path, const Hdf5Layout& layout) : source_(path.string()) {
-    std::lock_guard lock(detail::hdf5Mutex());
+    detail::Hdf5Lock lock;
     file_ = openFileForReading(path);
     if (!linkExists(file_, layout.labelsPath)) {
       throw InputError(fmt::format("{}: no dataset {} (expected the label volume there)", source_,
@@ -224,6 +226,13 @@ class Hdf5VolumeReader final : public VolumeReader {
     }
   }
 
+  ~Hdf5VolumeReader() override {
+    detail::Hdf5Lock lock;
+    optical_.reset();
+    labels_.reset();
+    file_.reset();
+  }
+
   const VolumeHeader& header() const override { return header_; }
   std::string source() const override { return source_; }
 
@@ -234,7 +243,7 @@ class Hdf5VolumeReader final : public VolumeReader {
       std::fill(labels.begin(), labels.end(), kUnknownLabel);
       return;
     }
-    std::lock_guard lock(detail::hdf5Mutex());
+    detail::Hdf5Lock lock;
     readRawLabels(z, labels);
     detail::validateLabelSlice(source_, header_, z, labels);
   }
@@ -242,7 +251,7 @@ class Hdf5VolumeReader final : public VolumeReader {
   void readOptical(int64_t z, std::span<float> grey) override {
     if (!header_.hasOptical) throw Error(source_ + ": no optical volume to read");
     checkSlice(z, grey.size());
-    std::lock_guard lock(detail::hdf5Mutex());
+    detail::Hdf5Lock lock;
     H5Id fileSpace = sliceSpace(optical_, z);
     H5Id memorySpace = memorySliceSpace();
     if (H5Dread(optical_, H5T_NATIVE_FLOAT, memorySpace, fileSpace, H5P_DEFAULT, grey.data()) < 0) {
@@ -332,12 +341,12 @@ class Hdf5VolumeWriter final : public VolumeWriter {
                    const VolumeWriteOptions& options)
       : output_(path), header_(header) {
     detail::validateGeometry(path.string(), header_);
-    std::lock_guard lock(detail::hdf5Mutex());
-    detail::quietHdf5Errors();
+    detail::Hdf5Lock lock;
     // Strong close: closing the file also closes datasets a failed write left open.
     H5Id access(H5Pcreate(H5P_FILE_ACCESS));
     H5Pset_fclose_degree(access, H5F_CLOSE_STRONG);
-    file_ = H5Id(H5Fcreate(output_.temporaryPath().c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, access));
+    H5Id creation = detail::untimedCreation(H5P_FILE_CREATE);
+    file_ = H5Id(H5Fcreate(output_.temporaryPath().c_str(), H5F_ACC_TRUNC, creation, access));
     if (!file_.valid()) fail("cannot create the file");
 
     const hsize_t shape[3] = {static_cast<hsize_t>(header_.dims.nz), static_cast<hsize_t>(header_.dims.ny),
@@ -345,7 +354,7 @@ class Hdf5VolumeWriter final : public VolumeWriter {
     // One chunk is a slice tile of at most 512x512: slice reads touch only their own chunks.
     const hsize_t chunk[3] = {1, std::min<hsize_t>(shape[1], 512), std::min<hsize_t>(shape[2], 512)};
     H5Id space(H5Screate_simple(3, shape, nullptr));
-    H5Id properties(H5Pcreate(H5P_DATASET_CREATE));
+    H5Id properties = detail::untimedCreation(H5P_DATASET_CREATE);
     H5Pset_chunk(properties, 3, chunk);
     if (options.compressionLevel > 0) {
       H5Pset_shuffle(properties);
@@ -369,7 +378,8 @@ class Hdf5VolumeWriter final : public VolumeWriter {
 
     const hsize_t knownCount = header_.knownSlices.size();
     H5Id knownSpace(H5Screate_simple(1, &knownCount, nullptr));
-    H5Id known(H5Dcreate2(file_, "/known_slices", H5T_STD_I32LE, knownSpace, H5P_DEFAULT, H5P_DEFAULT,
+    H5Id knownProperties = detail::untimedCreation(H5P_DATASET_CREATE);
+    H5Id known(H5Dcreate2(file_, "/known_slices", H5T_STD_I32LE, knownSpace, H5P_DEFAULT, knownProperties,
                           H5P_DEFAULT));
     if (!known.valid() || (knownCount > 0 && H5Dwrite(known, H5T_NATIVE_INT32, H5S_ALL, H5S_ALL, H5P_DEFAULT,
                                                       header_.knownSlices.data()) < 0)) {
@@ -381,7 +391,7 @@ class Hdf5VolumeWriter final : public VolumeWriter {
 
   void writeLabels(int64_t z, std::span<const int32_t> labels) override {
     checkSlice(z, labels.size());
-    std::lock_guard lock(detail::hdf5Mutex());
+    detail::Hdf5Lock lock;
     H5Id fileSpace = sliceSpace(labels_, z);
     H5Id memorySpace = memorySliceSpace();
     if (H5Dwrite(labels_, H5T_NATIVE_INT32, memorySpace, fileSpace, H5P_DEFAULT, labels.data()) < 0) {
@@ -393,7 +403,7 @@ class Hdf5VolumeWriter final : public VolumeWriter {
   void writeOptical(int64_t z, std::span<const float> grey) override {
     if (!header_.hasOptical) throw Error(output_.finalPath().string() + ": header declares no optical volume");
     checkSlice(z, grey.size());
-    std::lock_guard lock(detail::hdf5Mutex());
+    detail::Hdf5Lock lock;
     H5Id fileSpace = sliceSpace(optical_, z);
     H5Id memorySpace = memorySliceSpace();
     if (H5Dwrite(optical_, H5T_NATIVE_FLOAT, memorySpace, fileSpace, H5P_DEFAULT, grey.data()) < 0) {
@@ -403,7 +413,7 @@ class Hdf5VolumeWriter final : public VolumeWriter {
   }
 
   void commit() override {
-    std::lock_guard lock(detail::hdf5Mutex());
+    detail::Hdf5Lock lock;
     auto missing = std::find(labelsWritten_.begin(), labelsWritten_.end(), false);
     if (missing != labelsWritten_.end()) {
       throw Error(fmt::format("{}: label slice {} was never written", output_.finalPath().string(),
@@ -423,7 +433,7 @@ class Hdf5VolumeWriter final : public VolumeWriter {
   }
 
   ~Hdf5VolumeWriter() override {
-    std::lock_guard lock(detail::hdf5Mutex());
+    detail::Hdf5Lock lock;
     labels_.reset();
     optical_.reset();
     file_.reset();

@@ -5,6 +5,7 @@
 #include <fmt/format.h>
 #include <lmdb.h>
 
+#include <cerrno>
 #include <cstdint>
 #include <cstring>
 #include <filesystem>
@@ -18,7 +19,18 @@
 namespace grainmesh::lmdb_records {
 
 inline void check(int rc, const char* store, const std::string& what) {
-  if (rc != MDB_SUCCESS) throw ResourceError(fmt::format("{}: {}: {}", store, what, mdb_strerror(rc)));
+  if (rc == MDB_SUCCESS) return;
+  // A full disk shows as ENOSPC, or as EIO when the commit's write-back fails.
+  const bool disk = rc == EIO || rc == ENOSPC || rc == EDQUOT;
+  throw ResourceError(
+      fmt::format("{}: {}: {}{}", store, what, mdb_strerror(rc), disk ? " (disk full or not writable?)" : ""));
+}
+
+// The store's folder, for error messages (empty if LMDB cannot say).
+inline std::string environmentPath(MDB_env* env) {
+  const char* path = nullptr;
+  if (env != nullptr && mdb_env_get_path(env, &path) == MDB_SUCCESS && path != nullptr) return path;
+  return {};
 }
 
 // Big-endian keys sort numerically in LMDB's default byte order.
@@ -135,7 +147,8 @@ class PageReleaseCadence {
 struct Txn {
   MDB_txn* txn = nullptr;
   const char* store;
-  Txn(const char* storeName, MDB_env* env, unsigned flags) : store(storeName) {
+  MDB_env* env;
+  Txn(const char* storeName, MDB_env* environment, unsigned flags) : store(storeName), env(environment) {
     check(mdb_txn_begin(env, nullptr, flags, &txn), store, "begin transaction");
   }
   ~Txn() {
@@ -146,7 +159,7 @@ struct Txn {
   void commit() {
     const int rc = mdb_txn_commit(txn);
     txn = nullptr;
-    check(rc, store, "commit");
+    check(rc, store, "commit to " + environmentPath(env));
   }
 };
 

@@ -17,6 +17,7 @@
 #include "grainmesh/io/memory_volume.hpp"
 #include "grainmesh/mesh/topology.hpp"
 #include "grainmesh/volume/synth.hpp"
+#include "hdf5_object_times.hpp"
 #include "test_support.hpp"
 
 namespace grainmesh {
@@ -146,6 +147,16 @@ TEST(Dream3dMesh, RoundTripKeepsVerticesTrianglesAndLabels) {
     EXPECT_TRUE(back.vertexIds.empty());
   }
   EXPECT_EQ(folderContents(dir.path()), (std::set<std::string>{"m.dream3d", "m.xdmf"}));
+}
+
+// No object times: the same surface gives the same bytes, as a resumed run's
+// outputs must equal an uninterrupted run's.
+TEST(Dream3dMesh, FileCarriesNoObjectTimes) {
+  ScratchDir dir;
+  for (int level : {0, 1}) {
+    writeDream3dSurfaceMesh(dir / "m.dream3d", twoTetrahedra(), {.compressionLevel = level});
+    EXPECT_EQ(testing::countTimedHdf5Objects(dir / "m.dream3d"), 0);
+  }
 }
 
 TEST(Dream3dMesh, FileHasDream3dLayoutAndAttributes) {

@@ -6,10 +6,13 @@
 #include <fstream>
 #include <limits>
 #include <numeric>
+#include <string>
+#include <thread>
 
 #include "grainmesh/errors.hpp"
 #include "grainmesh/io/memory_volume.hpp"
 #include "grainmesh/io/volume_io.hpp"
+#include "hdf5_object_times.hpp"
 #include "test_support.hpp"
 
 namespace grainmesh {
@@ -69,6 +72,16 @@ TEST(Hdf5Volume, RoundTripKeepsLabelsGreySpacingAndKnownSlices) {
   writer->commit();
   auto reader = openVolumeReader(dir / "v.h5");
   expectSameVolume(volume, *reader);
+}
+
+// No object times: an interpolated volume written twice gives the same bytes.
+TEST(Hdf5Volume, FileCarriesNoObjectTimes) {
+  ScratchDir dir;
+  MemoryVolume volume = makeVolume({8, 6, 4}, true, {0, 3});
+  auto writer = openVolumeWriter(dir / "v.h5", volume.header());
+  copyVolume(volume, *writer);
+  writer->commit();
+  EXPECT_EQ(testing::countTimedHdf5Objects(dir / "v.h5"), 0);
 }
 
 TEST(Hdf5Volume, StoresAttributesInZyxOrderPerConventions) {
@@ -228,6 +241,32 @@ TEST(Hdf5VolumeBadInput, TruncatedFileIsRejected) {
         MemoryVolume::readAll(*reader);
       },
       InputError);
+}
+
+// Debian's libhdf5 is thread-safe, so whether HDF5 prints its error stack is
+// set per thread: a failure in a worker thread (a disk-full write in the
+// run's volume writer) printed some 40 lines of HDF5 internals to stderr.
+TEST(Hdf5VolumeBadInput, FailureInAnotherThreadPrintsNothingFromHdf5) {
+  ScratchDir dir;
+  MemoryVolume volume = makeVolume({64, 64, 8}, true, {0, 1, 2, 3, 4, 5, 6, 7});
+  auto writer = openVolumeWriter(dir / "v.h5", volume.header());  // HDF5 used on this thread first
+  copyVolume(volume, *writer);
+  writer->commit();
+  std::filesystem::resize_file(dir / "v.h5", std::filesystem::file_size(dir / "v.h5") / 2);
+  std::string error;
+  ::testing::internal::CaptureStderr();
+  std::thread reading([&] {
+    try {
+      auto reader = openVolumeReader(dir / "v.h5");
+      MemoryVolume::readAll(*reader);
+    } catch (const InputError& e) {
+      error = e.what();
+    }
+  });
+  reading.join();
+  const std::string printed = ::testing::internal::GetCapturedStderr();
+  EXPECT_NE(error.find("v.h5"), std::string::npos) << error;
+  EXPECT_EQ(printed, "");
 }
 
 TEST(Hdf5VolumeBadInput, NotAnHdf5File) {

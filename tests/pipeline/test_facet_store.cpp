@@ -5,6 +5,7 @@
 #include <fstream>
 
 #include "grainmesh/errors.hpp"
+#include "pipeline/lmdb_records.hpp"
 #include "test_support.hpp"
 
 namespace grainmesh {
@@ -114,6 +115,31 @@ TEST(FacetStore, UnusableFolderIsAResourceError) {
   // A regular file where the store's folder should be.
   { std::ofstream(scratch / "file") << "x"; }
   EXPECT_THROW(FacetStore(scratch / "file"), ResourceError);
+}
+
+// A full disk reaches LMDB as ENOSPC, or as EIO from a commit's write-back
+// (seen on a full tmpfs): the error names the store's folder and the cause.
+TEST(FacetStore, DiskErrorsNameTheFolderAndTheLikelyCause) {
+  testing::ScratchDir dir;
+  MDB_env* env = lmdb_records::openEnvironment("facet store", dir / "store", 1 << 20);
+  EXPECT_EQ(std::filesystem::path(lmdb_records::environmentPath(env)), dir / "store");
+  mdb_env_close(env);
+  for (int code : {EIO, ENOSPC}) {
+    try {
+      lmdb_records::check(code, "facet store", "commit to " + (dir / "store").string());
+      ADD_FAILURE() << "no error for " << code;
+    } catch (const ResourceError& e) {
+      const std::string message = e.what();
+      EXPECT_NE(message.find("facet store: commit to " + (dir / "store").string()), std::string::npos) << message;
+      EXPECT_NE(message.find("(disk full or not writable?)"), std::string::npos) << message;
+    }
+  }
+  try {
+    lmdb_records::check(MDB_MAP_FULL, "facet store", "write facet 7");
+    ADD_FAILURE() << "no error for MDB_MAP_FULL";
+  } catch (const ResourceError& e) {
+    EXPECT_EQ(std::string(e.what()).find("disk full"), std::string::npos) << e.what();
+  }
 }
 
 }  // namespace

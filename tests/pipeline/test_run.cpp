@@ -218,6 +218,14 @@ TEST_F(RunCli, TiledFacetStageGivesTheWholeSliceOutputsByteForByte) {
   EXPECT_EQ(wholeMesh.vertices, tiledMesh.vertices);
 }
 
+// Every output file of two runs is the same bytes (the HDF5 files carry no
+// object times); report.json and verify.json hold timings, so not those.
+void expectSameOutputs(const fs::path& out, const fs::path& reference) {
+  for (const char* file : {"surface.ply", "surface.drc", "surface.dream3d", "surface.xdmf", "interpolated.h5"}) {
+    EXPECT_EQ(readBytes(out / file), readBytes(reference / file)) << file;
+  }
+}
+
 TEST_F(RunCli, KillNineInTheFacetStageThenResumeGivesIdenticalOutputs) {
   ASSERT_EQ(runCli("-q run " + config("reference").string()).exitCode, 0);
   const fs::path crashed = config("crashed");
@@ -235,30 +243,7 @@ TEST_F(RunCli, KillNineInTheFacetStageThenResumeGivesIdenticalOutputs) {
   for (const char* key : {"midpoint_triangles", "hook_triangles", "output_triangles"}) {
     EXPECT_EQ(report["stages"]["facets"][key], reference["stages"]["facets"][key]) << key;
   }
-  for (const char* file : {"surface.ply", "surface.drc"}) {
-    EXPECT_EQ(readBytes(scratch / "crashed" / file), readBytes(scratch / "reference" / file)) << file;
-  }
-  EXPECT_EQ(readDream3dSurfaceMesh(scratch / "crashed" / "surface.dream3d").triangles,
-            readDream3dSurfaceMesh(scratch / "reference" / "surface.dream3d").triangles);
-}
-
-// The mesh outputs of two runs are the same bytes; the interpolated volumes
-// hold the same labels (HDF5 files carry object times, so not their bytes).
-void expectSameOutputs(const fs::path& out, const fs::path& reference) {
-  for (const char* file : {"surface.ply", "surface.drc"}) {
-    EXPECT_EQ(readBytes(out / file), readBytes(reference / file)) << file;
-  }
-  EXPECT_EQ(readDream3dSurfaceMesh(out / "surface.dream3d").triangles,
-            readDream3dSurfaceMesh(reference / "surface.dream3d").triangles);
-  auto volume = openVolumeReader(out / "interpolated.h5");
-  auto expected = openVolumeReader(reference / "interpolated.h5");
-  ASSERT_EQ(volume->header().dims.nz, expected->header().dims.nz);
-  std::vector<int32_t> labels(static_cast<size_t>(volume->header().dims.sliceVoxels())), wanted(labels.size());
-  for (int64_t z = 0; z < volume->header().dims.nz; ++z) {
-    volume->readLabels(z, labels);
-    expected->readLabels(z, wanted);
-    EXPECT_EQ(labels, wanted) << "slice " << z;
-  }
+  expectSameOutputs(scratch / "crashed", scratch / "reference");
 }
 
 TEST_F(RunCli, JobArraySharesThenResumeGiveTheSingleProcessOutputs) {
