@@ -29,9 +29,11 @@ namespace {
 
 void checkWritable(const SurfaceMesh& mesh) { detail::checkMeshWritable(mesh, "cannot write PLY"); }
 
+// Writes `temporary`; errors name `path`, the file the user asked for.
 class FileSink {
  public:
-  explicit FileSink(const std::filesystem::path& path) : path_(path), file_(std::fopen(path.c_str(), "wb")) {
+  FileSink(const std::filesystem::path& temporary, const std::filesystem::path& path)
+      : path_(path), file_(std::fopen(temporary.c_str(), "wb")) {
     if (!file_) throw ResourceError("cannot open " + path.string() + " for writing: " + std::strerror(errno));
     buffer_.resize(kChunk);
   }
@@ -467,7 +469,7 @@ void writePlyMesh(const std::filesystem::path& path, const SurfaceMesh& mesh, co
   static_assert(std::endian::native == std::endian::little, "binary PLY output assumes a little-endian host");
   checkWritable(mesh);
   AtomicOutputPath output(path);
-  FileSink sink(output.temporaryPath());
+  FileSink sink(output.temporaryPath(), path);
   const bool ascii = options.encoding == PlyEncoding::kAscii;
   const bool doubles = options.precision == PlyVertexPrecision::kDouble;
   const char* coordinateType = doubles ? "double" : "float";
