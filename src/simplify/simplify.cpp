@@ -275,6 +275,7 @@ class Worker {
   // Returns kCount when every test passes.
   SimplifyTest test(const Modification& m);
   bool selfIntersects(const Modification& m);
+  bool newStarProjectsOnce(const Modification& m);
   struct ChangedTriangle;
   bool collides(ChangedTriangle& a, const std::array<int32_t, 3>& ia, const std::array<int32_t, 3>& ib,
                 const std::array<const Vec3*, 3>& pb);
@@ -325,6 +326,7 @@ class Worker {
     bool edgesBuilt;
   };
   std::vector<ChangedTriangle> changedGeometry_;
+  std::vector<FanSector> fan_;
   std::vector<std::array<Vec3, 2>> oldBoxes_;
   std::vector<int32_t> linkOfEdge_;
   std::vector<int32_t> ring_, changed_;
@@ -742,8 +744,10 @@ bool Worker::selfIntersects(const Modification& m) {
     }
   }
   if (changedGeometry_.empty()) return false;
-  // Within the new star: every pair with a changed member, once.
-  for (size_t ci = 0; ci < changedGeometry_.size(); ++ci) {
+  // Within the new star: every pair with a changed member, once, unless the
+  // star is a fan that projects one-to-one (then no pair meets).
+  const bool starIsFlat = newStarProjectsOnce(m);
+  for (size_t ci = 0; ci < changedGeometry_.size() && !starIsFlat; ++ci) {
     ChangedTriangle& c = changedGeometry_[ci];
     for (size_t j = 0; j < m.triangles.size(); ++j) {
       if (j == c.index || !m.alive[j] || (m.changed[j] && j < c.index)) continue;
@@ -790,6 +794,19 @@ bool Worker::selfIntersects(const Modification& m) {
     }
   }
   return false;
+}
+
+// The alive triangles of the modification all hold the moved vertex: its new star.
+bool Worker::newStarProjectsOnce(const Modification& m) {
+  fan_.clear();
+  for (size_t i = 0; i < m.triangles.size(); ++i) {
+    if (!m.alive[i]) continue;
+    const auto& tri = m.corners[i];
+    const int k = tri[0] == m.moved ? 0 : (tri[1] == m.moved ? 1 : 2);
+    const int32_t from = tri[static_cast<size_t>((k + 1) % 3)], to = tri[static_cast<size_t>((k + 2) % 3)];
+    fan_.push_back({from, to, &newPosition(m, from), &newPosition(m, to)});
+  }
+  return fanProjectsOnce(m.target, fan_);
 }
 
 void Worker::applyCollapse(const Modification& m) {

@@ -5,7 +5,10 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <numbers>
 #include <random>
+#include <vector>
 
 #include "grainmesh/mesh/predicates.hpp"
 
@@ -134,6 +137,108 @@ TEST(Filters, ProjectionsTestKnowsAnOverlapAndATouchAlongAnEdgeLine) {
   // B above A's plane but over A in projection: undecided here (the plane
   // filter decides such pairs), never claimed disjoint by projection.
   EXPECT_FALSE(projectionsMeetOnlyAtVertex(v, a1, a2, {0.3, 0.1, 1}, {0.1, 0.3, 1}, 2));
+}
+
+// A fan around `centre` through `ring` (closed), as sectors.
+std::vector<FanSector> fanOf(const std::vector<Vec3>& ring) {
+  std::vector<FanSector> sectors;
+  const auto n = static_cast<int32_t>(ring.size());
+  for (int32_t i = 0; i < n; ++i) sectors.push_back({i, (i + 1) % n, &ring[i], &ring[(i + 1) % n]});
+  return sectors;
+}
+
+// Points at the given angles (radians) and radius 1 around the origin, lifted by z.
+std::vector<Vec3> ringAt(const std::vector<double>& angles, double z = 0) {
+  std::vector<Vec3> ring;
+  for (double angle : angles) ring.push_back({std::cos(angle), std::sin(angle), z});
+  return ring;
+}
+
+TEST(Filters, FanThatWindsOnceIsFlatWhateverItsOrderOrTurn) {
+  const Vec3 centre{0, 0, 0};
+  const std::vector<double> hexagon{0, 1, 2, 3, 4, 5};
+  std::vector<double> angles;
+  for (double k : hexagon) angles.push_back(k * std::numbers::pi / 3);
+  std::vector<Vec3> ring = ringAt(angles, 0.2);  // a shallow cone: still one-to-one along z
+  std::vector<FanSector> sectors = fanOf(ring);
+  std::swap(sectors[1], sectors[4]);  // any order of the sectors
+  EXPECT_TRUE(fanProjectsOnce(centre, sectors));
+  for (size_t k = 0; k + 1 < sectors.size(); ++k) EXPECT_EQ(sectors[k].to, sectors[k + 1].from);  // reordered
+  std::vector<Vec3> clockwise(ring.rbegin(), ring.rend());
+  std::vector<FanSector> reversed = fanOf(clockwise);
+  EXPECT_TRUE(fanProjectsOnce(centre, reversed));
+  // Standing on its side (normal along x): projected along x instead.
+  std::vector<Vec3> side;
+  for (const Vec3& p : ring) side.push_back({p[2], p[0], p[1]});
+  std::vector<FanSector> sideSectors = fanOf(side);
+  EXPECT_TRUE(fanProjectsOnce(centre, sideSectors));
+}
+
+TEST(Filters, FanThatWindsTwiceFoldsOrIsOpenIsNotFlat) {
+  const Vec3 centre{0, 0, 0};
+  // Twelve sectors of 60 degrees: round twice, so some pairs overlap.
+  std::vector<double> twice;
+  for (int k = 0; k < 12; ++k) twice.push_back(k * std::numbers::pi / 3 + (k >= 6 ? 0.1 : 0));
+  std::vector<Vec3> ring = ringAt(twice);
+  std::vector<FanSector> sectors = fanOf(ring);
+  EXPECT_FALSE(fanProjectsOnce(centre, sectors));
+  // One sector turning back (a fold).
+  std::vector<Vec3> folded = ringAt({0, 1.5, 1.0, 3, 4.5});
+  std::vector<FanSector> foldedSectors = fanOf(folded);
+  EXPECT_FALSE(fanProjectsOnce(centre, foldedSectors));
+  // A sector missing: not a closed fan.
+  std::vector<Vec3> open = ringAt({0, 1.5, 3, 4.5});
+  std::vector<FanSector> openSectors = fanOf(open);
+  openSectors.pop_back();
+  EXPECT_FALSE(fanProjectsOnce(centre, openSectors));
+  // A degenerate (zero-area) sector.
+  std::vector<Vec3> flatSector = ringAt({0, 1.5, 3, 4.5});
+  flatSector[1] = {0.5, 0, 0};  // on the ray through flatSector[0]
+  std::vector<FanSector> flatSectors = fanOf(flatSector);
+  EXPECT_FALSE(fanProjectsOnce(centre, flatSectors));
+}
+
+// Random fans, from nearly flat to crumpled: whenever the fan is called
+// flat, no two of its triangles meet beyond what they share (exact tests).
+TEST(Filters, FlatFansHaveNoMeetingPairs) {
+  std::mt19937_64 random(11);
+  std::uniform_real_distribution<double> unit(0, 1);
+  int64_t flat = 0, notFlat = 0;
+  for (int trial = 0; trial < 20000; ++trial) {
+    const int n = 3 + static_cast<int>(unit(random) * 8);
+    const double crumple = trial % 3 == 0 ? 0.05 : (trial % 3 == 1 ? 0.6 : 2.0);
+    std::vector<double> angles;
+    double angle = 0;
+    for (int k = 0; k < n; ++k) {
+      angles.push_back(angle);
+      angle += (2 * std::numbers::pi / n) * (1 + crumple * (unit(random) - 0.5) * 2);
+    }
+    std::vector<Vec3> ring = ringAt(angles);
+    for (Vec3& p : ring) {
+      for (double& x : p) x += crumple * (unit(random) - 0.5);
+    }
+    const Vec3 centre{crumple * (unit(random) - 0.5) * 0.2, 0, crumple * (unit(random) - 0.5)};
+    std::vector<FanSector> sectors = fanOf(ring);
+    bool degenerate = false;
+    for (const FanSector& s : sectors) degenerate |= isDegenerateTriangle(centre, *s.fromPosition, *s.toPosition);
+    if (degenerate) continue;
+    if (!fanProjectsOnce(centre, sectors)) {
+      ++notFlat;
+      continue;
+    }
+    ++flat;
+    for (int i = 0; i < n; ++i) {
+      for (int j = i + 1; j < n; ++j) {
+        const Vec3 &a = ring[i], &b = ring[(i + 1) % n], &c = ring[j], &d = ring[(j + 1) % n];
+        const bool meet = j == i + 1         ? trianglesOverlapBeyondSharedEdge(centre, b, a, d)
+                          : (i == 0 && j == n - 1) ? trianglesOverlapBeyondSharedEdge(centre, a, b, c)
+                                                   : trianglesOverlapBeyondSharedVertex(centre, a, b, c, d);
+        ASSERT_FALSE(meet) << "trial " << trial << " sectors " << i << ", " << j;
+      }
+    }
+  }
+  EXPECT_GT(flat, 5000);
+  EXPECT_GT(notFlat, 2000);
 }
 
 }  // namespace

@@ -10,7 +10,9 @@
 // (7 + 56 eps) eps * permanent applies; we use 8 eps.
 #include <array>
 #include <cmath>
+#include <cstdint>
 #include <limits>
+#include <span>
 
 #include "grainmesh/mesh/predicates.hpp"
 #include "grainmesh/mesh/surface_mesh.hpp"
@@ -190,6 +192,66 @@ inline bool projectionsMeetOnlyAtVertex(const Vec3& v, const Vec3& a1, const Vec
 inline bool projectionsMeetOnlyOnEdge(const Vec3& u, const Vec3& w, const Vec3& a, const Vec3& b, int dropped) {
   const int sideA = orient2dProjectedFiltered(u, w, a, dropped);
   return sideA != 0 && orient2dProjectedFiltered(u, w, b, dropped) == -sideA;
+}
+
+// One triangle (centre, from, to) of a fan around a vertex, in the
+// triangle's own cyclic order.
+struct FanSector {
+  int32_t from = -1, to = -1;
+  const Vec3* fromPosition = nullptr;
+  const Vec3* toPosition = nullptr;
+};
+
+// The sectors form one closed fan around `centre` (each `from` once, the
+// `to`s chaining through all of them back to the start) whose projection
+// along a coordinate axis winds around the centre exactly once, every
+// projected triangle turning the same way. The projection is then one-to-one
+// on the fan (the sectors tile a star-shaped polygon), so no two of its
+// triangles meet beyond the centre and the edges they share: the pair tests
+// of the self-intersection test are settled in O(n) instead of O(n^2).
+// Exact: signs from the filter, else from orient2dProjected; the winding
+// count compares raw coordinates only. False (undecided) otherwise.
+// `sectors` is reordered into the fan's order.
+inline bool fanProjectsOnce(const Vec3& centre, std::span<FanSector> sectors) {
+  const size_t n = sectors.size();
+  if (n < 3) return false;
+  // Chain the sectors: sector k + 1 starts where sector k ends.
+  for (size_t k = 0; k + 1 < n; ++k) {
+    size_t next = k + 1;
+    while (next < n && sectors[next].from != sectors[k].to) ++next;
+    if (next == n) return false;
+    std::swap(sectors[k + 1], sectors[next]);
+  }
+  if (sectors[n - 1].to != sectors[0].from) return false;
+  for (size_t k = 1; k < n; ++k) {
+    if (sectors[k].from == sectors[0].from) return false;  // came round early: more than one cycle
+  }
+  Vec3 normal{0, 0, 0};
+  for (const FanSector& sector : sectors) {
+    const Vec3 &a = *sector.fromPosition, &b = *sector.toPosition;
+    const double ux = a[0] - centre[0], uy = a[1] - centre[1], uz = a[2] - centre[2];
+    const double wx = b[0] - centre[0], wy = b[1] - centre[1], wz = b[2] - centre[2];
+    normal[0] += uy * wz - uz * wy;
+    normal[1] += uz * wx - ux * wz;
+    normal[2] += ux * wy - uy * wx;
+  }
+  const int dropped = dominantAxis(normal);
+  const int vertical = (dropped + 2) % 3;
+  int turn = 0, upward = 0;
+  for (const FanSector& sector : sectors) {
+    const Vec3 &a = *sector.fromPosition, &b = *sector.toPosition;
+    int sign = orient2dProjectedFiltered(centre, a, b, dropped);
+    if (sign == 0) sign = orient2dProjected(centre, a, b, dropped);
+    if (sign == 0 || (turn != 0 && sign != turn)) return false;
+    turn = sign;
+    // Counter-clockwise sectors cross the centre's horizontal line upwards
+    // only right of the centre (clockwise ones downwards), so these counts
+    // are the winding number.
+    const bool crosses = turn > 0 ? (a[vertical] < centre[vertical] && b[vertical] >= centre[vertical])
+                                  : (b[vertical] < centre[vertical] && a[vertical] >= centre[vertical]);
+    upward += crosses;
+  }
+  return upward == 1;
 }
 
 }  // namespace grainmesh
