@@ -281,7 +281,9 @@ class Worker {
                 const std::array<const Vec3*, 3>& pb);
   void applyCollapse(const Modification& m);
   void applyMove(const Modification& m);
-  void buildCollapse(int32_t kept, int32_t removed, const Vec3& target, Modification& m);
+  // `stars`: the triangles of both ends, sorted, once each.
+  void buildCollapse(int32_t kept, int32_t removed, const Vec3& target, const std::vector<int32_t>& stars,
+                     Modification& m);
   void buildMove(int32_t v, const Vec3& target, Modification& m);
   bool bilaplacianTarget(int32_t v, Vec3& target);
   Vec3 umbrella(int32_t v, int& count);
@@ -313,7 +315,7 @@ class Worker {
   int slab_;
   TopologyScratch topology_;
   Modification modification_;
-  std::vector<int32_t> star_, starB_, killed_, candidates_, edgeTriangles_, curve_, curveB_;
+  std::vector<int32_t> star_, killed_, candidates_, edgeTriangles_, curve_, curveB_;
   std::vector<Neighbour> neighbours_, neighbours2_;
   std::vector<Vec3> placements_;
   struct ChangedTriangle {
@@ -410,6 +412,12 @@ void Worker::tryCollapse(const QueueEntry& entry) {
     refuse(SimplifyTest::kTopology);
     return;
   }
+  // Both stars, sorted: the quadric's planes and every placement's triangles.
+  star_.clear();
+  mesh_.appendStar(a, star_);
+  mesh_.appendStar(b, star_);
+  std::sort(star_.begin(), star_.end());
+  star_.erase(std::unique(star_.begin(), star_.end()), star_.end());
   // Candidate positions: the paper's, then (optionally) safe fallbacks.
   int32_t kept = a, removed = b;
   placements_.clear();
@@ -424,11 +432,6 @@ void Worker::tryCollapse(const QueueEntry& entry) {
     const Vec3& pb = mesh_.position(b);
     const Vec3 midpoint{(pa[0] + pb[0]) / 2, (pa[1] + pb[1]) / 2, (pa[2] + pb[2]) / 2};
     PlaneQuadric quadric;
-    star_.clear();
-    mesh_.appendStar(a, star_);
-    mesh_.appendStar(b, star_);
-    std::sort(star_.begin(), star_.end());
-    star_.erase(std::unique(star_.begin(), star_.end()), star_.end());
     for (int32_t t : star_) {
       const auto& tri = mesh_.triangle(t);
       quadric.addTriangle(mesh_.position(tri[0]), mesh_.position(tri[1]), mesh_.position(tri[2]));
@@ -451,27 +454,28 @@ void Worker::tryCollapse(const QueueEntry& entry) {
       continue;
     }
     ++stats.placementsTried;
-    buildCollapse(kept, removed, target, modification_);
+    buildCollapse(kept, removed, target, star_, modification_);
     const SimplifyTest result = test(modification_);
     if (result == SimplifyTest::kCount) {
       applyCollapse(modification_);
       ++stats.collapsesAccepted;
       // Smooth around the merged vertex (paper 5.1 step 4), then re-queue
       // every edge whose length or neighbourhood changed (steps 5-6).
-      collectNeighbours(mesh_, kept, neighbours2_);
+      // Only the merged vertex's edges changed length (and its neighbours',
+      // if they were smoothed); re-queuing every edge around the ring too
+      // retries many refused edges for little gain (final sweeps catch them).
       std::vector<int32_t>& ring = changed_;
       ring.clear();
-      for (const Neighbour& n : neighbours2_) ring.push_back(n.vertex);
+      if (s_.options.smoothNeighbours || s_.options.requeueRing) {
+        collectNeighbours(mesh_, kept, neighbours2_);
+        for (const Neighbour& n : neighbours2_) ring.push_back(n.vertex);
+      }
       if (s_.options.smoothing) {
         if (s_.options.smoothNeighbours) {
           for (int32_t v : ring) trySmooth(v);
         }
         trySmooth(kept);
       }
-      // Only the merged vertex's edges changed length (and its neighbours',
-      // if they were smoothed); re-queuing every edge around the ring too
-      // retries many refused edges for little gain (final sweeps catch them).
-      if (!s_.options.smoothNeighbours && !s_.options.requeueRing) ring.clear();
       ring.push_back(kept);
       std::sort(ring.begin(), ring.end());
       ring.erase(std::remove_if(ring.begin(), ring.end(), [&](int32_t v) { return !owns(v); }), ring.end());
@@ -492,16 +496,13 @@ void Worker::tryCollapse(const QueueEntry& entry) {
   refuse(firstRefusal);
 }
 
-void Worker::buildCollapse(int32_t kept, int32_t removed, const Vec3& target, Modification& m) {
+void Worker::buildCollapse(int32_t kept, int32_t removed, const Vec3& target, const std::vector<int32_t>& stars,
+                           Modification& m) {
   m.moved = kept;
   m.removed = removed;
   m.target = target;
   m.movedFrom = mesh_.position(kept);
-  m.triangles.clear();
-  mesh_.appendStar(kept, m.triangles);
-  mesh_.appendStar(removed, m.triangles);
-  std::sort(m.triangles.begin(), m.triangles.end());
-  m.triangles.erase(std::unique(m.triangles.begin(), m.triangles.end()), m.triangles.end());
+  m.triangles.assign(stars.begin(), stars.end());
   m.corners.resize(m.triangles.size());
   m.alive.resize(m.triangles.size());
   m.changed.resize(m.triangles.size());

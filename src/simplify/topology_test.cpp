@@ -103,25 +103,41 @@ VertexKind classifyVertex(const EditableMesh& mesh, int32_t v, TopologyScratch& 
   star.clear();
   mesh.appendStar(v, star);
   if (star.empty()) return VertexKind::kFixed;
-  collectNeighbours(mesh, v, scratch.neighbours);
+  // One pass over the star: each neighbour with the star positions of the
+  // triangles on its edge, grouped by neighbour (insertion sort: a star has
+  // a few dozen entries at most).
+  auto& incidences = scratch.incidences;
+  incidences.clear();
+  for (size_t i = 0; i < star.size(); ++i) {
+    for (int32_t w : mesh.triangle(star[i])) {
+      if (w != v) incidences.push_back({w, static_cast<int32_t>(i)});
+    }
+  }
+  for (size_t i = 1; i < incidences.size(); ++i) {
+    const auto item = incidences[i];
+    size_t j = i;
+    for (; j > 0 && incidences[j - 1] > item; --j) incidences[j] = incidences[j - 1];
+    incidences[j] = item;
+  }
   std::vector<int32_t>& parent = scratch.fanParent;
   parent.resize(star.size());
   for (size_t i = 0; i < star.size(); ++i) parent[i] = static_cast<int32_t>(i);
   int curveEdges = 0;
   int components = static_cast<int>(star.size());
-  for (const Neighbour& n : scratch.neighbours) {
-    if (n.triangles > 3) return VertexKind::kFixed;
-    int32_t around[3];
-    int32_t position[3];
-    int count = 0;
-    for (size_t i = 0; i < star.size(); ++i) {
-      if (contains(mesh.triangle(star[i]), n.vertex)) {
-        around[count] = star[i];
-        position[count] = static_cast<int32_t>(i);
-        ++count;
-      }
+  for (size_t first = 0; first < incidences.size();) {
+    const int32_t neighbour = incidences[first][0];
+    size_t end = first;
+    while (end < incidences.size() && incidences[end][0] == neighbour) ++end;
+    const int count = static_cast<int>(end - first);
+    if (count > 3) return VertexKind::kFixed;
+    int32_t around[3] = {-1, -1, -1};
+    int32_t position[3] = {0, 0, 0};
+    for (int k = 0; k < count; ++k) {
+      position[k] = incidences[first + static_cast<size_t>(k)][1];
+      around[k] = star[static_cast<size_t>(position[k])];
     }
-    const EdgeKind kind = kindOfEdgeTriangles(mesh, v, n.vertex, around, count);
+    first = end;
+    const EdgeKind kind = kindOfEdgeTriangles(mesh, v, neighbour, around, count);
     if (kind == EdgeKind::kOther) return VertexKind::kFixed;
     if (kind == EdgeKind::kCurve) {
       ++curveEdges;

@@ -18,6 +18,7 @@
 // edge, also in the 1-complex of curve edges (a and b share no curve
 // neighbour), and no edge at the merged vertex would end up with a triangle
 // count its kind does not allow (so boundary edges keep three facets).
+#include <array>
 #include <cstdint>
 #include <vector>
 
@@ -40,6 +41,7 @@ struct TopologyScratch {
   std::vector<Neighbour> neighbours, neighboursB;
   std::vector<std::array<int32_t, 2>> linkEdges, linkEdgesB;
   std::vector<int32_t> fanParent;
+  std::vector<std::array<int32_t, 2>> incidences;  // (neighbour, position in star)
 };
 
 // Neighbours of v, ascending, with edge multiplicities.
