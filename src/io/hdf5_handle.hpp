@@ -17,10 +17,15 @@ std::recursive_mutex& hdf5Mutex();
 // failed write (disk full) printed HDF5's whole stack to stderr.
 void quietHdf5Errors();
 
-// Holds hdf5Mutex() and quiets the calling thread's HDF5 errors.
+// Holds hdf5Mutex() and quiets the calling thread's HDF5 errors. On release
+// it clears the thread's error stack: a thread that ends with entries on it
+// leaks their messages (LeakSanitizer: H5MM_xstrdup).
 class Hdf5Lock {
  public:
   Hdf5Lock() : lock_(hdf5Mutex()) { quietHdf5Errors(); }
+  ~Hdf5Lock() { H5Eclear2(H5E_DEFAULT); }
+  Hdf5Lock(const Hdf5Lock&) = delete;
+  Hdf5Lock& operator=(const Hdf5Lock&) = delete;
 
  private:
   std::lock_guard<std::recursive_mutex> lock_;
