@@ -1,5 +1,7 @@
 #include "grainmesh/pipeline/input.hpp"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 
 #include "grainmesh/errors.hpp"
@@ -46,24 +48,65 @@ std::unique_ptr<VolumeReader> mapBackgroundToVoid(std::unique_ptr<VolumeReader> 
   return std::make_unique<BackgroundAsVoid>(std::move(inner), backgroundLabel);
 }
 
-std::unique_ptr<VolumeReader> openInput(const Config& config) {
+namespace {
+
+std::string inputPath(const Config& config) {
   const std::string path = config.getString("input.path");
   if (path.empty()) {
     throw ConfigError("no input: set input.path in the configuration (" + config.origin("input.path") +
                       ") or pass the input file on the command line");
   }
+  return path;
+}
+
+bool isTiffStackInput(const std::string& path, VolumeFormat format) {
+  return format == VolumeFormat::kTiffStack ||
+         (format == VolumeFormat::kAuto && (isDirectory(path) || path.find_first_of("*?") != std::string::npos ||
+                                            formatFromPath(path) == VolumeFormat::kTiffStack));
+}
+
+}  // namespace
+
+std::vector<std::filesystem::path> inputFiles(const Config& config) {
+  const std::string path = inputPath(config);
+  if (!isTiffStackInput(path, parseFormat(config.getString("input.format")))) return {path};
+  std::vector<std::filesystem::path> files = listTiffFiles(path);
+  const std::string grey = config.getString("input.grey");
+  if (!grey.empty() && config.getBool("input.read_optical")) {
+    for (auto& file : listTiffFiles(grey)) files.push_back(std::move(file));
+  }
+  return files;
+}
+
+std::string inputIdentity(const Config& config) {
+  std::string text;
+  for (const auto& file : inputFiles(config)) {
+    // A file that cannot be read is recorded as such: opening the input
+    // reports it with the reader's own message.
+    std::error_code sizeError, timeError;
+    const auto size = std::filesystem::file_size(file, sizeError);
+    const auto modified = std::filesystem::last_write_time(file, timeError);
+    if (sizeError || timeError) {
+      text += file.string() + "\tunreadable\n";
+    } else {
+      text += fmt::format("{}\t{}\t{}\n", file.string(), size, modified.time_since_epoch().count());
+    }
+  }
+  uint64_t hash = 1469598103934665603ull;  // FNV-1a
+  for (unsigned char c : text) hash = (hash ^ c) * 1099511628211ull;
+  return fmt::format("{:016x}", hash);
+}
+
+std::unique_ptr<VolumeReader> openInput(const Config& config) {
+  const std::string path = inputPath(config);
   VolumeReadOptions options;
   options.format = parseFormat(config.getString("input.format"));
   options.labelsDataset = config.getString("input.labels_dataset");
   options.opticalDataset = config.getString("input.optical_dataset");
   options.dream3dFeatureIds = config.getString("input.dream3d_feature_ids");
   options.readOptical = config.getBool("input.read_optical");
-  const bool tiffStack = options.format == VolumeFormat::kTiffStack ||
-                         (options.format == VolumeFormat::kAuto &&
-                          (isDirectory(path) || path.find_first_of("*?") != std::string::npos ||
-                           formatFromPath(path) == VolumeFormat::kTiffStack));
   std::unique_ptr<VolumeReader> reader;
-  if (tiffStack) {
+  if (isTiffStackInput(path, options.format)) {
     TiffStackOptions stack;
     stack.labelFiles = listTiffFiles(path);
     for (int64_t index : config.getIntArray("input.slice_indices")) stack.sliceIndices.push_back(static_cast<int32_t>(index));

@@ -86,9 +86,9 @@ json readJson(const fs::path& path) {
 // The work folder's record of finished units (written atomically after each).
 class Manifest {
  public:
-  Manifest(fs::path path, std::string fingerprint) : path_(std::move(path)) {
+  Manifest(fs::path path, std::string fingerprint, std::string input) : path_(std::move(path)) {
     document_ = {{"format", "grainmesh-work"}, {"version", 1}, {"fingerprint", std::move(fingerprint)},
-                 {"units", json::object()}};
+                 {"input", std::move(input)}, {"units", json::object()}};
   }
   void load() {
     document_ = readJson(path_);
@@ -101,6 +101,12 @@ class Manifest {
   }
   bool exists() const { return fs::exists(path_); }
   std::string fingerprint() const { return document_.value("fingerprint", ""); }
+  // inputIdentity when the folder was made; empty in folders of versions
+  // before it was recorded.
+  std::string input() const {
+    const json& input = document_.value("input", json());
+    return input.is_string() ? input.get<std::string>() : "";
+  }
   bool done(const std::string& unit) const { return document_["units"].contains(unit); }
   void markDone(const std::string& unit, json details = json::object()) {
     document_["units"][unit] = std::move(details);
@@ -271,7 +277,7 @@ SurfaceMesh glueRunFacets(const fs::path& folder, GlueStats* stats) {
                                  "`grainmesh run` (e.g. one stopped with --stop-after facets)",
                                  folder.string()));
   }
-  Manifest manifest(manifestPath, "");
+  Manifest manifest(manifestPath, "", "");
   manifest.load();
   if (!manifest.done("facets")) {
     throw InputError(fmt::format("{}: the facet stage is not finished, so the store may lack facets; finish it "
@@ -318,7 +324,8 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
   }
   std::error_code error;
   const std::string fingerprint = configFingerprint(config);
-  Manifest manifest(work / "manifest.json", fingerprint);
+  const std::string input = inputIdentity(config);
+  Manifest manifest(work / "manifest.json", fingerprint, input);
   // Rank 0 alone prepares the work folder; the others wait for it.
   if (coordinator) {
     fs::create_directories(out, error);
@@ -333,6 +340,11 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
         throw ConfigError(fmt::format("{}: the work folder was made with another configuration (fingerprint {} vs {}); "
                                       "run without --resume to start over",
                                       work.string(), manifest.fingerprint(), fingerprint));
+      }
+      if (!manifest.input().empty() && manifest.input() != input) {
+        throw InputError(fmt::format("{}: the input changed since the work folder was made (a file of input.path {} "
+                                     "has another size or modification time); run without --resume to start over",
+                                     work.string(), config.getString("input.path")));
       }
       spdlog::info("resuming: {} unit(s) done in {}", manifest.units().size(), work.string());
     } else {

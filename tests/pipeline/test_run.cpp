@@ -403,6 +403,27 @@ TEST_F(RunCli, ResumeWithADamagedManifestIsAnInputError) {
   }
 }
 
+// An input edited after a run stopped (a corrected segmentation) must not be
+// resumed with the old input's finished units: that gave the old surface and
+// exit 0 before the manifest recorded the input's identity.
+TEST_F(RunCli, ResumeAfterTheInputChangedIsAnInputErrorAndAFreshRunUsesTheNewInput) {
+  const fs::path path = config("edited");
+  ASSERT_EQ(runCli("-q run " + path.string() + " --stop-after volume").exitCode, 0);
+  ASSERT_EQ(runCli("-q run " + path.string() + " --stop-after volume --resume").exitCode, 0);  // unchanged: fine
+  const auto synth = runCli("-q synth voronoi --size 28x24x13 --grains 9 --keep-every 4 --seed 6 -o " +
+                            (scratch / "in.h5").string());
+  ASSERT_EQ(synth.exitCode, 0) << synth.output;
+  const auto resumed = runCli("run " + path.string() + " --resume");
+  EXPECT_EQ(resumed.exitCode, 3) << resumed.output;
+  EXPECT_NE(resumed.output.find("the input changed since the work folder was made"), std::string::npos)
+      << resumed.output;
+  EXPECT_NE(resumed.output.find("in.sparse.h5"), std::string::npos) << resumed.output;
+  EXPECT_FALSE(fs::exists(scratch / "edited" / "surface.ply"));
+  ASSERT_EQ(runCli("-q run " + path.string()).exitCode, 0);
+  ASSERT_EQ(runCli("-q run " + config("direct").string()).exitCode, 0);
+  EXPECT_EQ(readBytes(scratch / "edited" / "surface.ply"), readBytes(scratch / "direct" / "surface.ply"));
+}
+
 TEST_F(RunCli, LogLevelKeySetsTheLogOutputAndVerbosityShiftsIt) {
   const fs::path path = config("logged", "[log]\nlevel = \"warn\"\n");
   const auto quiet = runCli("--no-progress run " + path.string() + " --stop-after volume");
