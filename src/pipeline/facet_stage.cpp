@@ -17,6 +17,7 @@
 #include "grainmesh/io/slice_cache.hpp"
 #include "grainmesh/mesh/mesh_merge.hpp"
 #include "grainmesh/simplify/collision.hpp"
+#include "grainmesh/util/hash.hpp"
 
 namespace grainmesh {
 
@@ -369,12 +370,12 @@ FacetStageStats runFacetStage(VolumeReader& volume, const FacetIndex& index, Fac
 }
 
 uint64_t FacetUnit::key() const {
-  uint64_t hash = 1469598103934665603ull;  // FNV-1a over the ids' bytes
+  // Over the ids' bytes, least significant first.
+  uint64_t hash = kHashOffset;
   for (int64_t id : facets) {
-    for (int shift = 0; shift < 64; shift += 8) {
-      hash ^= static_cast<uint64_t>(id) >> shift & 0xff;
-      hash *= 1099511628211ull;
-    }
+    char bytes[8];
+    for (int k = 0; k < 8; ++k) bytes[k] = static_cast<char>(static_cast<uint64_t>(id) >> (8 * k) & 0xff);
+    hash = hashBytes(std::string_view(bytes, 8), hash);
   }
   return hash;
 }

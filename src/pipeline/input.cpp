@@ -6,6 +6,7 @@
 
 #include "grainmesh/errors.hpp"
 #include "grainmesh/io/tiff_stack.hpp"
+#include "grainmesh/util/hash.hpp"
 
 namespace grainmesh {
 namespace {
@@ -92,9 +93,7 @@ std::string inputIdentity(const Config& config) {
       text += fmt::format("{}\t{}\t{}\n", file.string(), size, modified.time_since_epoch().count());
     }
   }
-  uint64_t hash = 1469598103934665603ull;  // FNV-1a
-  for (unsigned char c : text) hash = (hash ^ c) * 1099511628211ull;
-  return fmt::format("{:016x}", hash);
+  return fmt::format("{:016x}", hashBytes(text));
 }
 
 std::unique_ptr<VolumeReader> openInput(const Config& config) {

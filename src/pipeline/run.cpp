@@ -25,6 +25,7 @@
 #include "grainmesh/pipeline/cluster.hpp"
 #include "grainmesh/pipeline/facet_stage.hpp"
 #include "grainmesh/pipeline/input.hpp"
+#include "grainmesh/util/hash.hpp"
 #include "grainmesh/pipeline/stage_options.hpp"
 #include "grainmesh/pipeline/work_units.hpp"
 #include "grainmesh/simplify/collision.hpp"
@@ -42,14 +43,6 @@ namespace {
 
 double since(Clock::time_point start) { return std::chrono::duration<double>(Clock::now() - start).count(); }
 
-uint64_t fnv1a(const std::string& text) {
-  uint64_t hash = 1469598103934665603ull;
-  for (unsigned char c : text) {
-    hash ^= c;
-    hash *= 1099511628211ull;
-  }
-  return hash;
-}
 
 int64_t physicalMemoryBytes() {
   const long pages = sysconf(_SC_PHYS_PAGES), pageSize = sysconf(_SC_PAGESIZE);
@@ -300,7 +293,7 @@ std::string configFingerprint(const Config& config) {
     if (section == "[resources]" || section == "[log]" || section == "[output]" || section == "[verify]") continue;
     kept += line + '\n';
   }
-  return fmt::format("{:016x}", fnv1a(kept));
+  return fmt::format("{:016x}", hashBytes(kept));
 }
 
 RunResult runPipeline(const Config& config, const RunOptions& options, ProgressSink& progress) {

@@ -201,6 +201,13 @@ TEST(FacetStage, UnitsOfAnyGroupingGiveTheSweepsRecordsByteForByte) {
   one.facets = {1, 2};
   two.facets = {1, 3};
   EXPECT_NE(one.key(), two.key());
+  // The documented hash (docs/formats.md, "Work folder") of the ids' bytes,
+  // so that unit files of earlier processes keep their names.
+  uint64_t expected = 1469598103934665603ull;
+  for (int64_t id : one.facets) {
+    for (int k = 0; k < 8; ++k) expected = (expected ^ ((static_cast<uint64_t>(id) >> (8 * k)) & 0xff)) * 1099511628211ull;
+  }
+  EXPECT_EQ(one.key(), expected);
 }
 
 }  // namespace
