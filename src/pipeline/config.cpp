@@ -72,7 +72,11 @@ std::string where(const std::string& sourceName, const toml::source_region& regi
 // floats where a number is expected) as the single entry "v" of a table.
 toml::table checkValue(const ConfigKey& key, const toml::node& node, const std::string& location) {
   auto typeError = [&] {
-    return ConfigError(fmt::format("{}: key '{}' must be {}", location, key.path(), typeName(key.type)));
+    // The default shows the expected form (memory_limit = 512 -> "auto").
+    const std::string example = key.defaultToml.empty() || key.defaultToml == "[]" || key.defaultToml == "\"\""
+                                    ? ""
+                                    : fmt::format(" (default: {})", key.defaultToml);
+    return ConfigError(fmt::format("{}: key '{}' must be {}{}", location, key.path(), typeName(key.type), example));
   };
   auto checkRange = [&](double value) {
     if ((key.minimum && value < *key.minimum) || (key.maximum && value > *key.maximum)) {

@@ -52,7 +52,13 @@ int64_t physicalMemoryBytes() {
 int64_t memoryLimitBytes(const Config& config) {
   const std::string text = config.getString("resources.memory_limit");
   if (text == "auto") return physicalMemoryBytes() / 5 * 4;
-  return parseBytes(text);
+  try {
+    return parseBytes(text);
+  } catch (const ConfigError& error) {
+    const std::string origin = config.origin("resources.memory_limit");
+    throw ConfigError(fmt::format("{}key 'resources.memory_limit': {}", origin.empty() ? "" : origin + ": ",
+                                  error.what()));
+  }
 }
 
 void writeJsonAtomically(const fs::path& path, const json& document) {

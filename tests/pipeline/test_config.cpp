@@ -49,6 +49,11 @@ TEST(Config, WrongTypeNamesKeyAndExpectedType) {
   const std::string message = errorOf("version = 1\n[input]\nslice_spacing = \"five\"\n");
   EXPECT_NE(message.find("run.toml:3"), std::string::npos) << message;
   EXPECT_NE(message.find("must be a number"), std::string::npos) << message;
+  // A string key's default shows the expected form.
+  const std::string size = errorOf("version = 1\n[resources]\nmemory_limit = 512\n");
+  EXPECT_NE(size.find("run.toml:3: key 'resources.memory_limit' must be a string (default: \"auto\")"),
+            std::string::npos)
+      << size;
 }
 
 TEST(Config, OutOfRangeAndBadChoiceAreErrors) {

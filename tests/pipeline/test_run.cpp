@@ -443,6 +443,15 @@ TEST_F(RunCli, TooSmallMemoryLimitFailsEarlyWithExitFour) {
   EXPECT_FALSE(fs::exists(scratch / "small" / "surface.ply"));
 }
 
+TEST_F(RunCli, UnreadableMemoryLimitNamesTheLineAndKey) {
+  const fs::path path = config("badsize", "[resources]\nmemory_limit = \"-1GiB\"\n");
+  const auto result = runCli("run " + path.string());
+  EXPECT_EQ(result.exitCode, 2) << result.output;
+  EXPECT_NE(result.output.find("badsize.toml:9: key 'resources.memory_limit': '-1GiB' is not a size"),
+            std::string::npos)
+      << result.output;
+}
+
 TEST_F(RunCli, MissingInputIsAnInputError) {
   const fs::path path = scratch / "missing.toml";
   std::ofstream(path) << "version = 1\n[input]\npath = \"" << (scratch / "nope.h5").string() << "\"\n[output]\nfolder = \""
