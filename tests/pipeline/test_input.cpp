@@ -1,0 +1,71 @@
+// The run's input as the [input] section names it: which files it reads, and
+// the identity a resumed run compares to notice an edited input.
+#include "grainmesh/pipeline/input.hpp"
+
+#include <fmt/format.h>
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <vector>
+
+#include "grainmesh/io/tiff_stack.hpp"
+#include "test_support.hpp"
+
+namespace grainmesh {
+namespace {
+
+using testing::ScratchDir;
+
+Config configFor(const std::string& inputSection) {
+  return Config::parse("version = 1\n[input]\n" + inputSection, "run.toml");
+}
+
+void writeSlice(const std::filesystem::path& path, int32_t label, int64_t size) {
+  const std::vector<int32_t> labels(static_cast<size_t>(size * size), label);
+  writeTiffLabels(path, labels, size, size, {});
+}
+
+TEST(Input, FilesAreTheVolumeOrEveryLabelAndGreySlice) {
+  ScratchDir dir;
+  EXPECT_EQ(inputFiles(configFor("path = \"" + (dir / "v.h5").string() + "\"\n")),
+            std::vector<std::filesystem::path>{dir / "v.h5"});
+  std::filesystem::create_directories(dir / "labels");
+  std::filesystem::create_directories(dir / "grey");
+  for (int z : {0, 1}) {
+    writeSlice(dir / "labels" / fmt::format("s{}.tif", z), z, 4);
+    const std::vector<float> grey(16, 0.5f);
+    writeTiffGrey(dir / "grey" / fmt::format("g{}.tif", z), grey, 4, 4, {});
+  }
+  const auto files = inputFiles(configFor("path = \"" + (dir / "labels").string() + "\"\ngrey = \"" +
+                                          (dir / "grey").string() + "\"\n"));
+  const std::vector<std::filesystem::path> expected{dir / "labels" / "s0.tif", dir / "labels" / "s1.tif",
+                                                    dir / "grey" / "g0.tif", dir / "grey" / "g1.tif"};
+  EXPECT_EQ(files, expected);
+}
+
+TEST(Input, IdentityChangesWhenASliceIsRewrittenOrAFileGoesMissing) {
+  ScratchDir dir;
+  std::filesystem::create_directories(dir / "labels");
+  for (int z : {0, 1, 2}) writeSlice(dir / "labels" / fmt::format("s{}.tif", z), z, 4);
+  const Config config = configFor("path = \"" + (dir / "labels").string() + "\"\n");
+  const std::string first = inputIdentity(config);
+  EXPECT_EQ(first.size(), 16u);
+  EXPECT_EQ(inputIdentity(config), first);  // nothing changed
+  // Another size: a corrected slice.
+  writeSlice(dir / "labels" / "s1.tif", 7, 5);
+  const std::string rewritten = inputIdentity(config);
+  EXPECT_NE(rewritten, first);
+  // The same bytes written again: only the modification time differs.
+  const auto before = std::filesystem::last_write_time(dir / "labels" / "s1.tif");
+  std::filesystem::last_write_time(dir / "labels" / "s1.tif", before + std::chrono::seconds(1));
+  EXPECT_NE(inputIdentity(config), rewritten);
+  // A volume file that is missing is not an error here (opening the input
+  // reports it), but it is another identity.
+  const Config volume = configFor("path = \"" + (dir / "v.h5").string() + "\"\n");
+  const std::string missing = inputIdentity(volume);
+  std::ofstream(dir / "v.h5") << "x";
+  EXPECT_NE(inputIdentity(volume), missing);
+}
+
+}  // namespace
+}  // namespace grainmesh
