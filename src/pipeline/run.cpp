@@ -25,11 +25,11 @@
 #include "grainmesh/pipeline/cluster.hpp"
 #include "grainmesh/pipeline/facet_stage.hpp"
 #include "grainmesh/pipeline/input.hpp"
-#include "grainmesh/util/hash.hpp"
 #include "grainmesh/pipeline/stage_options.hpp"
 #include "grainmesh/pipeline/work_units.hpp"
 #include "grainmesh/simplify/collision.hpp"
 #include "grainmesh/util/atomic_file.hpp"
+#include "grainmesh/util/hash.hpp"
 #include "grainmesh/util/memory.hpp"
 #include "grainmesh/verify/verify_mesh.hpp"
 
@@ -42,7 +42,6 @@ using nlohmann::json;
 namespace {
 
 double since(Clock::time_point start) { return std::chrono::duration<double>(Clock::now() - start).count(); }
-
 
 int64_t physicalMemoryBytes() {
   const long pages = sysconf(_SC_PHYS_PAGES), pageSize = sysconf(_SC_PAGESIZE);
@@ -103,7 +102,7 @@ class Manifest {
   // inputIdentity when the folder was made; empty in folders of versions
   // before it was recorded.
   std::string input() const {
-    const json& input = document_.value("input", json());
+    const json input = document_.value("input", json());
     return input.is_string() ? input.get<std::string>() : "";
   }
   bool done(const std::string& unit) const { return document_["units"].contains(unit); }
