@@ -1,6 +1,7 @@
 // grainmesh run CONFIG: the whole pipeline from a run configuration
-// (pipeline/run.hpp). SIGINT/SIGTERM and --max-time stop it at the next unit
-// boundary with exit code 5; --resume continues.
+// (pipeline/run.hpp). SIGINT/SIGTERM stop it at the next unit boundary or
+// inside a long simplification, --max-time at the next unit boundary, with
+// exit code 5; --resume continues.
 #include <fmt/format.h>
 #include <spdlog/sinks/basic_file_sink.h>
 #include <spdlog/spdlog.h>
@@ -37,6 +38,7 @@ struct RunArguments {
   int pauseRank = -1;
   int64_t finalPassMaxTriangles = -1;
   int64_t dracoPartMaxTriangles = 0;
+  bool stopInFirstSimplification = false;
   std::string stopAfter;
   std::string share;  // "I/N"
 };
@@ -115,6 +117,7 @@ void run(const RunArguments& arguments, GlobalOptions& global) {
   options.pauseRank = arguments.pauseRank;
   options.finalPassMaxTriangles = arguments.finalPassMaxTriangles;
   options.dracoPartMaxTriangles = arguments.dracoPartMaxTriangles;
+  options.stopInFirstSimplification = arguments.stopInFirstSimplification;
   options.stopAfter = arguments.stopAfter;
   if (!arguments.share.empty()) {
     std::tie(options.share, options.shares) = parseShare(arguments.share);
@@ -163,6 +166,9 @@ void setup(CLI::App& app, GlobalOptions& global) {
       ->group("");
   command->add_option("--debug-draco-part-triangles", arguments->dracoPartMaxTriangles,
                       "Testing: Draco files of at most this many triangles")
+      ->group("");
+  command->add_flag("--debug-stop-in-simplification", arguments->stopInFirstSimplification,
+                    "Testing: stop as a signal would during the first whole-surface or block simplification")
       ->group("");
   command->add_option("--stop-after", arguments->stopAfter,
                       "Stop after this stage, its work recorded: volume, facets or blocks (--resume continues)")

@@ -534,6 +534,17 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
   facetOptions.tileCubes = plan.tileCubes;
   facetOptions.simplify = simplify && config.getBool("simplify.per_facet");
   facetOptions.simplifyOptions = simplifyOptions;
+  // A signal also stops the long passes between units (the whole-surface and
+  // the block simplifications; from any of their threads): a pass of minutes
+  // would otherwise ignore Ctrl-C or the scheduler's SIGTERM. The pass's work
+  // is lost, the units before it are kept. --max-time keeps to unit
+  // boundaries, so that a pass longer than the time left still finishes.
+  simplifyOptions.checkpoint = [&] {
+    if ((options.stopRequested && options.stopRequested->load()) || options.stopInFirstSimplification) {
+      throw InterruptedError("stopped by a signal during the surface simplification; run again with --resume to "
+                             "continue from the last finished unit");
+    }
+  };
   // One count of unit boundaries (the store drops the pages it wrote itself).
   facetOptions.checkpoint = [&] { checkpoint("facets"); };
   auto facetDetails = [&](const FacetStageStats& facetStats) {

@@ -381,6 +381,7 @@ void Worker::run(std::vector<QueueEntry>& initial) {
       const int64_t total = s_.progressCollapses.fetch_add(sinceReport) + sinceReport;
       if (s_.progress != nullptr) s_.progress->update(2 * total);
       sinceReport = 0;
+      if (s_.options.checkpoint) s_.options.checkpoint();  // may throw to abandon the simplification
     }
   }
   s_.progressCollapses.fetch_add(sinceReport);
@@ -1314,6 +1315,7 @@ SimplifyResult simplifySurface(SurfaceMesh& surface, const DomainLabels& domain,
   EdgeList pending = allEdges(mesh);
   CollisionCounters counters;
   auto runPhase = [&](int slabAxis, int slabCells, int shift, int parity) {
+    if (options.checkpoint) options.checkpoint();
     const auto phaseStart = Clock::now();
     shared.slabAxis = slabAxis;
     shared.slabCells = slabCells;

@@ -389,6 +389,23 @@ TEST_F(RunCli, ResumeWithAnotherConfigurationIsRefused) {
   EXPECT_NE(resumed.output.find("another configuration"), std::string::npos) << resumed.output;
 }
 
+// A signal during the whole-surface simplification (no unit boundary for
+// its whole length) stops the run there: it was ignored until the run ended.
+TEST_F(RunCli, SignalDuringTheWholeSurfaceSimplificationStopsThenResumeGivesTheSameOutputs) {
+  ASSERT_EQ(runCli("-q run " + config("reference").string()).exitCode, 0);
+  const fs::path path = config("signalled");
+  const auto stopped = runCli("run " + path.string() + " --debug-stop-in-simplification");
+  EXPECT_EQ(stopped.exitCode, 5) << stopped.output;
+  EXPECT_NE(stopped.output.find("stopped by a signal during the surface simplification"), std::string::npos)
+      << stopped.output;
+  EXPECT_FALSE(fs::exists(scratch / "signalled" / "surface.ply"));
+  const nlohmann::json manifest = readJson(scratch / "signalled" / "work" / "manifest.json");
+  EXPECT_TRUE(manifest["units"].contains("facets"));  // the units before the pass are kept
+  const auto resumed = runCli("run " + path.string() + " --resume");
+  ASSERT_EQ(resumed.exitCode, 0) << resumed.output;
+  expectSameOutputs(scratch / "signalled", scratch / "reference");
+}
+
 TEST_F(RunCli, ResumeWithADamagedManifestIsAnInputError) {
   const fs::path path = config("damaged");
   ASSERT_EQ(runCli("run " + path.string() + " --max-time 0.000001").exitCode, 5);

@@ -7,6 +7,7 @@
 #include <fstream>
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <utility>
 #include <cmath>
 #include <tbb/global_control.h>
@@ -242,6 +243,34 @@ TEST(Simplify, ParallelSlabsAreDeterministic) {
     EXPECT_GT(run.deferred, 0);
   }
   EXPECT_LT(mesh.triangles.size() * 5, c.input.triangles.size());
+}
+
+// The checkpoint is called before each phase and from the slab workers; one
+// that only counts changes nothing, one that throws abandons the
+// simplification with its exception, also when a worker thread throws it.
+TEST(Simplify, CheckpointIsCalledFromTheWorkersAndMayAbandonTheSimplification) {
+  // Large enough that slab workers pass 4096 accepted collapses in the first
+  // phase, which does most of the work.
+  MemoryVolume volume = synthVolume(SynthShape::kVoronoi, {96, 40, 24}, 20);
+  const SurfaceMesh input = extractMidpointSurface(volume).mesh;
+  const DomainLabels domain = DomainLabels::fromVolume(volume);
+  SimplifyOptions options;
+  options.parallelMinTriangles = 0;
+  const auto [plain, plainStats] = simplifyWithThreads(input, domain, options, 2);
+  std::atomic<int64_t> calls{0};
+  options.checkpoint = [&] { ++calls; };
+  const auto [counted, countedStats] = simplifyWithThreads(input, domain, options, 2);
+  expectSameMesh(plain, counted);
+  ASSERT_GT(countedStats.phases, 1);
+  EXPECT_GT(calls.load(), countedStats.phases);  // the workers call it too
+  // Throwing on the second call, from a worker of the first phase.
+  std::atomic<int64_t> seen{0};
+  options.checkpoint = [&] {
+    if (++seen == 2) throw InterruptedError("stop");
+  };
+  EXPECT_THROW(simplifyWithThreads(input, domain, options, 2), InterruptedError);
+  options.checkpoint = [] { throw InterruptedError("stop"); };
+  EXPECT_THROW(simplifyWithThreads(input, domain, options, 2), InterruptedError);
 }
 
 // A short longest axis gets narrower slabs (at least 3 cells) instead of too

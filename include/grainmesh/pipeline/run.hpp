@@ -29,8 +29,12 @@ struct RunOptions {
   bool resume = false;
   // Stop at the next unit boundary after this many seconds (0: no limit).
   double maxSeconds = 0;
-  // Set (e.g. by a signal handler) to stop at the next unit boundary.
+  // Set (e.g. by a signal handler) to stop at the next unit boundary, or
+  // inside the whole-surface and block simplifications, which are long.
   const std::atomic<bool>* stopRequested = nullptr;
+  // Tests of that stop: act as if the signal came during the first of those
+  // simplifications.
+  bool stopInFirstSimplification = false;
   // Tests of crash safety: after this many unit boundaries (gap units, facet
   // batches, the glue, blocks; see pauseStage), create `pauseMarker` and wait
   // forever (for a kill -9). Negative: never.

@@ -33,6 +33,7 @@
 // only edit vertices it owns and triangles whose vertices it all owns.
 #include <array>
 #include <cstdint>
+#include <functional>
 #include <optional>
 #include <string_view>
 #include <vector>
@@ -105,6 +106,12 @@ struct SimplifyOptions {
   double indexCellVoxels = 2.0;
   // Time every test (a few percent of overhead).
   bool timeTests = true;
+  // Called before each phase and by every worker after each 4096 accepted
+  // collapses, from several threads at once (it must be thread-safe). It may throw, e.g. the run's
+  // InterruptedError on a signal or --max-time, to abandon the
+  // simplification: simplifySurface then rethrows and leaves the mesh partly
+  // simplified, for the caller to discard.
+  std::function<void()> checkpoint;
 };
 
 // What was tested, in the order tests are run; kCount entries.
