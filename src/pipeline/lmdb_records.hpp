@@ -159,7 +159,7 @@ struct Txn {
   void commit() {
     const int rc = mdb_txn_commit(txn);
     txn = nullptr;
-    check(rc, store, "commit to " + environmentPath(env));
+    if (rc != MDB_SUCCESS) check(rc, store, "commit to " + environmentPath(env));
   }
 };
 

@@ -413,10 +413,10 @@ void Worker::tryCollapse(const QueueEntry& entry) {
     refuse(SimplifyTest::kTopology);
     return;
   }
-  // Both stars, sorted: the quadric's planes and every placement's triangles.
-  star_.clear();
-  mesh_.appendStar(a, star_);
-  mesh_.appendStar(b, star_);
+  // Both stars, sorted: the quadric's planes and every placement's
+  // triangles (the topology test has just gathered them).
+  star_.assign(topology_.star.begin(), topology_.star.end());
+  star_.insert(star_.end(), topology_.starB.begin(), topology_.starB.end());
   std::sort(star_.begin(), star_.end());
   star_.erase(std::unique(star_.begin(), star_.end()), star_.end());
   // Candidate positions: the paper's, then (optionally) safe fallbacks.

@@ -2,6 +2,7 @@
 #include "grainmesh/simplify/topology_test.hpp"
 
 #include <algorithm>
+#include <functional>
 
 namespace grainmesh {
 namespace {
@@ -34,6 +35,18 @@ EdgeKind kindOfEdgeTriangles(const EditableMesh& mesh, int32_t a, int32_t b, con
     return EdgeKind::kCurve;
   }
   return EdgeKind::kOther;
+}
+
+// Stable insertion sort by `less`: the lists sorted here (a star's
+// neighbours or incidences) have a few dozen entries at most.
+template <class T, class Less>
+void sortSmall(std::vector<T>& items, Less less) {
+  for (size_t i = 1; i < items.size(); ++i) {
+    const T item = items[i];
+    size_t j = i;
+    for (; j > 0 && less(item, items[j - 1]); --j) items[j] = items[j - 1];
+    items[j] = item;
+  }
 }
 
 int32_t findRoot(std::vector<int32_t>& parent, int32_t i) {
@@ -71,13 +84,7 @@ void collectNeighbours(const EditableMesh& mesh, int32_t v, std::vector<Neighbou
       if (w != v) out.push_back({w, 1});
     }
   });
-  // Insertion sort: a star has a few dozen entries at most.
-  for (size_t i = 1; i < out.size(); ++i) {
-    const Neighbour item = out[i];
-    size_t j = i;
-    for (; j > 0 && out[j - 1].vertex > item.vertex; --j) out[j] = out[j - 1];
-    out[j] = item;
-  }
+  sortSmall(out, [](const Neighbour& x, const Neighbour& y) { return x.vertex < y.vertex; });
   size_t n = 0;
   for (size_t i = 0; i < out.size(); ++i) {
     if (n > 0 && out[n - 1].vertex == out[i].vertex) {
@@ -104,8 +111,7 @@ VertexKind classifyVertex(const EditableMesh& mesh, int32_t v, TopologyScratch& 
   mesh.appendStar(v, star);
   if (star.empty()) return VertexKind::kFixed;
   // One pass over the star: each neighbour with the star positions of the
-  // triangles on its edge, grouped by neighbour (insertion sort: a star has
-  // a few dozen entries at most).
+  // triangles on its edge, grouped by neighbour.
   auto& incidences = scratch.incidences;
   incidences.clear();
   for (size_t i = 0; i < star.size(); ++i) {
@@ -113,12 +119,7 @@ VertexKind classifyVertex(const EditableMesh& mesh, int32_t v, TopologyScratch& 
       if (w != v) incidences.push_back({w, static_cast<int32_t>(i)});
     }
   }
-  for (size_t i = 1; i < incidences.size(); ++i) {
-    const auto item = incidences[i];
-    size_t j = i;
-    for (; j > 0 && incidences[j - 1] > item; --j) incidences[j] = incidences[j - 1];
-    incidences[j] = item;
-  }
+  sortSmall(incidences, std::less<>());
   std::vector<int32_t>& parent = scratch.fanParent;
   parent.resize(star.size());
   for (size_t i = 0; i < star.size(); ++i) parent[i] = static_cast<int32_t>(i);

@@ -39,6 +39,13 @@ MemoryVolume makeVolume(Dims dims, bool optical, std::vector<int32_t> known) {
   return volume;
 }
 
+// Writes `volume` to `path` through the HDF5 writer and commits it.
+void writeVolumeFile(const std::filesystem::path& path, MemoryVolume& volume) {
+  auto writer = openVolumeWriter(path, volume.header());
+  copyVolume(volume, *writer);
+  writer->commit();
+}
+
 // Writes a raw HDF5 file with a labels dataset of an arbitrary type, for bad-input tests.
 void writeRawLabels(const std::filesystem::path& path, hid_t fileType, hid_t memoryType, const void* data,
                     std::vector<hsize_t> shape) {
@@ -67,9 +74,7 @@ void expectSameVolume(MemoryVolume& expected, VolumeReader& actual) {
 TEST(Hdf5Volume, RoundTripKeepsLabelsGreySpacingAndKnownSlices) {
   ScratchDir dir;
   MemoryVolume volume = makeVolume({7, 5, 9}, true, {0, 4, 8});
-  auto writer = openVolumeWriter(dir / "v.h5", volume.header());
-  copyVolume(volume, *writer);
-  writer->commit();
+  writeVolumeFile(dir / "v.h5", volume);
   auto reader = openVolumeReader(dir / "v.h5");
   expectSameVolume(volume, *reader);
 }
@@ -78,18 +83,14 @@ TEST(Hdf5Volume, RoundTripKeepsLabelsGreySpacingAndKnownSlices) {
 TEST(Hdf5Volume, FileCarriesNoObjectTimes) {
   ScratchDir dir;
   MemoryVolume volume = makeVolume({8, 6, 4}, true, {0, 3});
-  auto writer = openVolumeWriter(dir / "v.h5", volume.header());
-  copyVolume(volume, *writer);
-  writer->commit();
+  writeVolumeFile(dir / "v.h5", volume);
   EXPECT_EQ(testing::countTimedHdf5Objects(dir / "v.h5"), 0);
 }
 
 TEST(Hdf5Volume, StoresAttributesInZyxOrderPerConventions) {
   ScratchDir dir;
   MemoryVolume volume = makeVolume({4, 3, 2}, false, {0, 1});
-  auto writer = openVolumeWriter(dir / "v.h5", volume.header());
-  copyVolume(volume, *writer);
-  writer->commit();
+  writeVolumeFile(dir / "v.h5", volume);
   hid_t file = H5Fopen((dir / "v.h5").c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
   hid_t dataset = H5Dopen2(file, "/labels", H5P_DEFAULT);
   hid_t space = H5Dget_space(dataset);
@@ -204,9 +205,7 @@ TEST(Hdf5VolumeBadInput, NanOrNegativeGreyIsRejected) {
     MemoryVolume volume = makeVolume({3, 3, 2}, true, {0, 1});
     volume.grey(1, 1, 1) = bad;
     // Write through the raw API: our writer would happily store it.
-    auto writer = openVolumeWriter(dir / "v.h5", volume.header());
-    copyVolume(volume, *writer);
-    writer->commit();
+    writeVolumeFile(dir / "v.h5", volume);
     auto reader = openVolumeReader(dir / "v.h5");
     std::vector<float> grey(9);
     reader->readOptical(0, grey);
@@ -231,9 +230,7 @@ TEST(Hdf5VolumeBadInput, OpticalOfAnotherShapeIsRejected) {
 TEST(Hdf5VolumeBadInput, TruncatedFileIsRejected) {
   ScratchDir dir;
   MemoryVolume volume = makeVolume({64, 64, 8}, true, {0, 1, 2, 3, 4, 5, 6, 7});
-  auto writer = openVolumeWriter(dir / "v.h5", volume.header());
-  copyVolume(volume, *writer);
-  writer->commit();
+  writeVolumeFile(dir / "v.h5", volume);
   std::filesystem::resize_file(dir / "v.h5", std::filesystem::file_size(dir / "v.h5") / 2);
   EXPECT_THROW(
       {
@@ -249,9 +246,7 @@ TEST(Hdf5VolumeBadInput, TruncatedFileIsRejected) {
 TEST(Hdf5VolumeBadInput, FailureInAnotherThreadPrintsNothingFromHdf5) {
   ScratchDir dir;
   MemoryVolume volume = makeVolume({64, 64, 8}, true, {0, 1, 2, 3, 4, 5, 6, 7});
-  auto writer = openVolumeWriter(dir / "v.h5", volume.header());  // HDF5 used on this thread first
-  copyVolume(volume, *writer);
-  writer->commit();
+  writeVolumeFile(dir / "v.h5", volume);  // HDF5 used on this thread first
   std::filesystem::resize_file(dir / "v.h5", std::filesystem::file_size(dir / "v.h5") / 2);
   std::string error;
   ::testing::internal::CaptureStderr();
@@ -322,9 +317,7 @@ TEST(Hdf5Writer, CommitWithMissingSlicesFailsAndLeavesNoFile) {
 TEST(Hdf5Writer, ReplacesAnExistingFileOnlyOnCommit) {
   ScratchDir dir;
   MemoryVolume first = makeVolume({4, 4, 2}, false, {0, 1});
-  auto writer = openVolumeWriter(dir / "v.h5", first.header());
-  copyVolume(first, *writer);
-  writer->commit();
+  writeVolumeFile(dir / "v.h5", first);
   const auto sizeBefore = std::filesystem::file_size(dir / "v.h5");
   {
     MemoryVolume second = makeVolume({40, 40, 2}, false, {0, 1});

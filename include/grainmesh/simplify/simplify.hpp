@@ -107,8 +107,8 @@ struct SimplifyOptions {
   // Time every test (a few percent of overhead).
   bool timeTests = true;
   // Called before each phase and by every worker after each 4096 accepted
-  // collapses, from several threads at once (it must be thread-safe). It may throw, e.g. the run's
-  // InterruptedError on a signal or --max-time, to abandon the
+  // collapses, from several threads at once (it must be thread-safe). It may
+  // throw (the run's InterruptedError on a signal) to abandon the
   // simplification: simplifySurface then rethrows and leaves the mesh partly
   // simplified, for the caller to discard.
   std::function<void()> checkpoint;

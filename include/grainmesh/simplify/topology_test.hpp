@@ -56,6 +56,7 @@ VertexKind classifyVertex(const EditableMesh& mesh, int32_t v, TopologyScratch& 
 void curveNeighbours(const EditableMesh& mesh, int32_t v, std::vector<Neighbour>& scratch, std::vector<int32_t>& out);
 
 // The topology test for contracting the edge (a, b) (either direction).
+// Afterwards scratch.star and scratch.starB hold the triangles of a and of b.
 bool collapsePreservesTopology(const EditableMesh& mesh, int32_t a, int32_t b, TopologyScratch& scratch);
 
 }  // namespace grainmesh
