@@ -7,6 +7,10 @@
 // attribute only adds seams along the boundary edges and costs next to
 // nothing inside a facet. Geometry metadata tags the format and records the
 // vertex count, which the reader checks after merging points by position.
+// Label ids of 2^20 and more travel as indices into a label table (format
+// version 2): Draco predicts integer attributes in int32 and entropy-codes
+// them with a histogram over their value range, so a large id costs memory in
+// proportion to its value and an id near 2^31 overflows.
 #include "grainmesh/io/draco_mesh.hpp"
 
 #include <draco/compression/decode.h>
@@ -41,7 +45,13 @@ namespace {
 constexpr const char* kFormatKey = "grainmesh_format";
 constexpr const char* kFormatName = "grainmesh-boundary-mesh";
 constexpr const char* kVersionKey = "grainmesh_format_version";
-constexpr int32_t kFormatVersion = 1;
+constexpr int32_t kFormatVersion = 2;       // the newest this build reads
+constexpr int32_t kDirectLabelsVersion = 1;  // labels stored as themselves
+constexpr int32_t kLabelTableVersion = 2;    // labels stored as indices into kLabelTableKey
+constexpr const char* kLabelTableKey = "grainmesh_label_table";
+// Labels below this are stored as themselves: Draco's histogram then stays
+// at a few tens of MiB at most.
+constexpr int32_t kDirectLabelLimit = 1 << 20;
 constexpr const char* kVertexCountKey = "grainmesh_vertex_count";
 constexpr const char* kTriangleCountKey = "grainmesh_triangle_count";
 constexpr const char* kWindingKey = "grainmesh_winding";
@@ -186,6 +196,20 @@ std::unique_ptr<draco::Mesh> buildDracoMesh(const SurfaceMesh& mesh, int64_t exp
     positions->SetAttributeValue(draco::AttributeValueIndex(static_cast<uint32_t>(v)), p.data());
   }
 
+  // Large ids: every pair becomes indices into the sorted table of the labels
+  // used, which keeps label0 < label1.
+  std::vector<int32_t> labelTable;
+  const bool largeLabels = std::any_of(pairs.begin(), pairs.end(),
+                                       [](const LabelPair& pair) { return pair[1] >= kDirectLabelLimit; });
+  if (largeLabels) {
+    for (const LabelPair& pair : pairs) labelTable.insert(labelTable.end(), pair.begin(), pair.end());
+    std::sort(labelTable.begin(), labelTable.end());
+    labelTable.erase(std::unique(labelTable.begin(), labelTable.end()), labelTable.end());
+    auto indexOf = [&](int32_t label) {
+      return static_cast<int32_t>(std::lower_bound(labelTable.begin(), labelTable.end(), label) - labelTable.begin());
+    };
+    for (LabelPair& pair : pairs) pair = {indexOf(pair[0]), indexOf(pair[1])};
+  }
   draco::GeometryAttribute labels;
   labels.Init(draco::GeometryAttribute::GENERIC, nullptr, 2, draco::DT_INT32, false, sizeof(int32_t) * 2, 0);
   const int labelsId = draco.AddAttribute(labels, false, static_cast<uint32_t>(pairs.size()));
@@ -201,7 +225,8 @@ std::unique_ptr<draco::Mesh> buildDracoMesh(const SurfaceMesh& mesh, int64_t exp
 
   auto metadata = std::make_unique<draco::GeometryMetadata>();
   metadata->AddEntryString(kFormatKey, kFormatName);
-  metadata->AddEntryInt(kVersionKey, kFormatVersion);
+  metadata->AddEntryInt(kVersionKey, largeLabels ? kLabelTableVersion : kDirectLabelsVersion);
+  if (largeLabels) metadata->AddEntryIntArray(kLabelTableKey, labelTable);
   metadata->AddEntryInt(kVertexCountKey, static_cast<int32_t>(expectedVertices));
   metadata->AddEntryInt(kTriangleCountKey, static_cast<int32_t>(triangleCount));
   metadata->AddEntryString(kWindingKey, "right-hand normal from label0 into label1");
@@ -269,6 +294,8 @@ DecodedMesh decode(const std::string& bytes, const std::string& source) {
   const std::unique_ptr<draco::Mesh> draco = std::move(decoded).value();
 
   DecodedMesh result;
+  std::vector<int32_t> labelTable;  // used when the labels are stored as indices
+  bool labelsAreIndices = false;
   const draco::GeometryMetadata* metadata = draco->GetMetadata();
   if (metadata) {
     std::string format;
@@ -277,6 +304,11 @@ DecodedMesh decode(const std::string& bytes, const std::string& source) {
         metadata->GetEntryInt(kVersionKey, &version) && version > kFormatVersion) {
       throw InputError(fmt::format("{}: grainmesh Draco format version {}; this build reads up to {}", source,
                                    version, kFormatVersion));
+    }
+    labelsAreIndices = version >= kLabelTableVersion;
+    if (labelsAreIndices && !metadata->GetEntryIntArray(kLabelTableKey, &labelTable)) {
+      throw InputError(fmt::format("{}: grainmesh Draco format version {} without its label table '{}'", source,
+                                   version, kLabelTableKey));
     }
     metadata->GetEntryInt(kVertexCountKey, &result.recordedVertices);
     metadata->GetEntryInt(kTriangleCountKey, &result.recordedTriangles);
@@ -333,6 +365,15 @@ DecodedMesh decode(const std::string& bytes, const std::string& source) {
       mesh.triangles[f][k] = vertex;
       if (!labels->ConvertValue<int32_t>(labelValue, 2, corner[k].data())) {
         throw InputError(fmt::format("{}: cannot read the labels of face {}", source, f));
+      }
+      if (labelsAreIndices) {
+        for (int32_t& label : corner[k]) {
+          if (label < 0 || static_cast<size_t>(label) >= labelTable.size()) {
+            throw InputError(fmt::format("{}: face {} refers to label {} of a table of {}", source, f, label,
+                                         labelTable.size()));
+          }
+          label = labelTable[static_cast<size_t>(label)];
+        }
       }
     }
     if (corner[0] != corner[1] || corner[0] != corner[2]) {

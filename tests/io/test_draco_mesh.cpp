@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <fstream>
+#include <limits>
 #include <map>
 #include <set>
 #include <string>
@@ -284,6 +285,57 @@ TEST(DracoMesh, LargeMeshIsWrittenInPartsThatJoinAgain) {
           "draco_decoder -i '" + path.string() + "' -o '" + (dir / "p.ply").string() + "' > /dev/null 2>&1";
       EXPECT_EQ(std::system(command.c_str()), 0) << path;
     }
+  }
+}
+
+// Draco predicts integer attributes in int32 and codes them with a histogram
+// over their value range: ids from 2^20 up travel through a label table.
+TEST(DracoMesh, LargeLabelIdsRoundTripThroughALabelTable) {
+  ScratchDir dir;
+  const SurfaceMesh original = sphereBoxesSurface(16);
+  for (const int32_t largest : {(1 << 20) - 1, 1 << 20, 1'000'000'000, std::numeric_limits<int32_t>::max()}) {
+    // Regions 0, 1, 2, ... become largest, largest - 1, ... (order reversed,
+    // so every pair is re-sorted); the void stays -1.
+    SurfaceMesh mesh = original;
+    for (auto& labels : mesh.triangleLabels) {
+      for (int32_t& label : labels) {
+        if (label >= 0) label = largest - label;
+      }
+      std::sort(labels.begin(), labels.end());
+    }
+    for (int level : {0, 7, 10}) {
+      const auto path = dir / "big.drc";
+      writeDracoMesh(path, mesh, {.compressionLevel = level});
+      EXPECT_EQ(triangleKeys(readDracoMesh(path)), triangleKeys(mesh)) << largest << " level " << level;
+      const bool hasTable = readText(path).find("grainmesh_label_table") != std::string::npos;
+      EXPECT_EQ(hasTable, largest >= (1 << 20)) << largest;
+    }
+  }
+  // Parts: each file carries its own table and the parts join again.
+  SurfaceMesh mesh = original;
+  for (auto& labels : mesh.triangleLabels) {
+    for (int32_t& label : labels) {
+      if (label >= 0) label += 2'000'000'000;
+    }
+  }
+  const auto triangles = static_cast<int64_t>(mesh.triangles.size());
+  const auto paths = writeDracoMesh(dir / "parts.drc", mesh, {.maxTrianglesPerFile = triangles / 2 + 1});
+  ASSERT_EQ(paths.size(), 2u);
+  EXPECT_EQ(triangleKeys(readDracoMeshParts(paths)), triangleKeys(mesh));
+  // A file that says it uses a table but carries none is refused.
+  writeDracoMesh(dir / "big.drc", mesh);
+  std::string bytes = readText(dir / "big.drc");
+  const size_t key = bytes.find("grainmesh_label_table");
+  ASSERT_NE(key, std::string::npos);
+  bytes[key + std::string("grainmesh_label_table").size() - 1] = 'X';
+  {
+    std::ofstream(dir / "notable.drc", std::ios::binary) << bytes;
+  }
+  try {
+    readDracoMesh(dir / "notable.drc");
+    FAIL() << "expected InputError";
+  } catch (const InputError& error) {
+    EXPECT_NE(std::string(error.what()).find("label table"), std::string::npos) << error.what();
   }
 }
 
