@@ -41,7 +41,8 @@ CommandResult runCli(const std::string& args, const std::string& shellPrefix) {
 }
 
 std::string runThenKillNine(const std::filesystem::path& config, int64_t pauseAfterUnits,
-                            const std::filesystem::path& marker, const std::string& extraArgs) {
+                            const std::filesystem::path& marker, const std::string& extraArgs,
+                            const std::function<void()>& whilePaused) {
   std::error_code ignored;
   std::filesystem::remove(marker, ignored);
   const std::string background = std::string(GRAINMESH_CLI) + " -q --no-progress run " + config.string() + " " +
@@ -51,6 +52,7 @@ std::string runThenKillNine(const std::filesystem::path& config, int64_t pauseAf
   for (int i = 0; i < 900 && !std::filesystem::exists(marker); ++i) ::usleep(100000);
   if (!std::filesystem::exists(marker)) return "the run never paused (no " + marker.string() + ")";
   ::usleep(100000);
+  if (whilePaused) whilePaused();
   if (std::system(("kill -9 $(cat " + marker.string() + ")").c_str()) != 0) return "kill -9 failed";
   ::usleep(300000);
   return "";

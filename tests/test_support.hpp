@@ -4,6 +4,7 @@
 #include <cstdint>
 #include <set>
 #include <filesystem>
+#include <functional>
 #include <string>
 
 #include <nlohmann/json.hpp>
@@ -35,10 +36,12 @@ struct CommandResult {
 CommandResult runCli(const std::string& args, const std::string& shellPrefix = "");
 
 // Starts `grainmesh run CONFIG EXTRA` in the background, paused after
-// `pauseAfterUnits` unit boundaries (--debug-pause-after-batches), and kills
-// it there with kill -9. Returns "" on success, else what went wrong.
+// `pauseAfterUnits` unit boundaries (--debug-pause-after-batches), calls
+// `whilePaused` (if set) and kills the run there with kill -9. Returns "" on
+// success, else what went wrong.
 std::string runThenKillNine(const std::filesystem::path& config, int64_t pauseAfterUnits,
-                            const std::filesystem::path& marker, const std::string& extraArgs = "");
+                            const std::filesystem::path& marker, const std::string& extraArgs = "",
+                            const std::function<void()>& whilePaused = {});
 
 // The ground truth of a synthetic shape (labels only) in memory; grains and
 // seed matter for voronoi (0 grains: the generator's default).

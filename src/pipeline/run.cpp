@@ -7,7 +7,9 @@
 #include <algorithm>
 #include <chrono>
 #include <cstring>
+#include <ctime>
 #include <fstream>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <numeric>
@@ -29,6 +31,7 @@
 #include "grainmesh/pipeline/work_units.hpp"
 #include "grainmesh/simplify/collision.hpp"
 #include "grainmesh/util/atomic_file.hpp"
+#include "grainmesh/util/folder_lock.hpp"
 #include "grainmesh/util/hash.hpp"
 #include "grainmesh/util/memory.hpp"
 #include "grainmesh/verify/verify_mesh.hpp"
@@ -301,6 +304,22 @@ std::string configFingerprint(const Config& config) {
   return fmt::format("{:016x}", hashBytes(kept));
 }
 
+namespace {
+
+// Who holds the output folder, for a second run that finds it taken.
+std::string lockHolder() {
+  char host[256] = {};
+  if (::gethostname(host, sizeof host - 1) != 0) host[0] = '\0';
+  const std::time_t now = std::time(nullptr);
+  std::tm utc{};
+  ::gmtime_r(&now, &utc);
+  char when[32] = {};
+  std::strftime(when, sizeof when, "%Y-%m-%d %H:%M:%S UTC", &utc);
+  return fmt::format("pid {} on {}, started {}", ::getpid(), host[0] ? host : "an unknown host", when);
+}
+
+}  // namespace
+
 RunResult runPipeline(const Config& config, const RunOptions& options, ProgressSink& progress) {
   const auto start = Clock::now();
   RunResult result;
@@ -325,9 +344,17 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
   const std::string input = inputIdentity(config);
   Manifest manifest(work / "manifest.json", fingerprint, input);
   // Rank 0 alone prepares the work folder; the others wait for it.
+  std::unique_ptr<FolderLock> outputLock;
   if (coordinator) {
     fs::create_directories(out, error);
     if (error) throw ResourceError(fmt::format("cannot create output folder {}: {}", out.string(), error.message()));
+    // Before anything in the folder changes: a second run on it would clear
+    // the first one's work folder and mix the outputs of both.
+    outputLock = std::make_unique<FolderLock>(out, FolderLockOptions{.shared = shareRun, .holder = lockHolder()});
+    if (!outputLock->result().locked) {
+      spdlog::warn("cannot lock {} ({}): nothing stops a second run on this folder", out.string(),
+                   outputLock->result().unsupportedReason);
+    }
     if (shareRun && !manifest.exists()) {
       throw ConfigError(fmt::format("--share: {} has no manifest; run `grainmesh run CONFIG --stop-after volume` first",
                                     work.string()));

@@ -226,6 +226,33 @@ void expectSameOutputs(const fs::path& out, const fs::path& reference) {
   }
 }
 
+TEST_F(RunCli, ASecondRunOnAFolderInUseStopsWithoutTouchingIt) {
+  ASSERT_EQ(runCli("-q run " + config("reference").string()).exitCode, 0);
+  const fs::path busy = config("busy");
+  testing::CommandResult second, share;
+  std::string manifestWhilePaused;
+  ASSERT_EQ(testing::runThenKillNine(busy, 2, scratch / "paused", "",
+                                     [&] {
+                                       manifestWhilePaused = readBytes(scratch / "busy" / "work" / "manifest.json");
+                                       second = runCli("run " + busy.string());
+                                       share = runCli("run " + busy.string() + " --share 1/2");
+                                     }),
+            "");
+  EXPECT_EQ(second.exitCode, 4) << second.output;
+  EXPECT_NE(second.output.find((scratch / "busy").string() + " is in use by another grainmesh run (pid "),
+            std::string::npos)
+      << second.output;
+  EXPECT_EQ(share.exitCode, 4) << share.output;
+  // The paused run's work folder was neither cleared nor written.
+  EXPECT_FALSE(manifestWhilePaused.empty());
+  EXPECT_EQ(readBytes(scratch / "busy" / "work" / "manifest.json"), manifestWhilePaused);
+  // kill -9 released the folder: --resume finishes the first run's work.
+  const auto resumed = runCli("run " + busy.string() + " --resume");
+  ASSERT_EQ(resumed.exitCode, 0) << resumed.output;
+  EXPECT_GT(readJson(scratch / "busy" / "report.json")["stages"]["facets"]["facets_from_store"].get<int64_t>(), 0);
+  EXPECT_EQ(readBytes(scratch / "busy" / "surface.ply"), readBytes(scratch / "reference" / "surface.ply"));
+}
+
 TEST_F(RunCli, KillNineInTheFacetStageThenResumeGivesIdenticalOutputs) {
   ASSERT_EQ(runCli("-q run " + config("reference").string()).exitCode, 0);
   const fs::path crashed = config("crashed");
