@@ -120,6 +120,23 @@ class Manifest {
   json document_;
 };
 
+// Created first in a fresh work folder: marks it as grainmesh's even before
+// its manifest is written (or when that is damaged).
+constexpr const char* kWorkMarker = ".grainmesh-work";
+
+// A run clears OUTPUT/work before it starts afresh: only when it is missing,
+// empty, marked or holds a grainmesh manifest (folders of earlier versions),
+// never a folder of the user's.
+bool isGrainmeshWorkFolder(const fs::path& work) {
+  std::error_code error;
+  if (!fs::exists(work, error)) return true;
+  if (fs::is_directory(work, error) && fs::is_empty(work, error)) return true;
+  if (fs::exists(work / kWorkMarker, error)) return true;
+  std::ifstream stream(work / "manifest.json");
+  const json manifest = json::parse(stream, nullptr, /*allow_exceptions=*/false);
+  return manifest.is_object() && manifest.value("format", json()) == "grainmesh-work";
+}
+
 // Adds the triangle counts of facets taken in from unit files.
 void addTriangleTotals(FacetStageStats& into, const FacetStageStats& from) {
   into.midpointTriangles += from.midpointTriangles;
@@ -373,11 +390,18 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
       }
       spdlog::info("resuming: {} unit(s) done in {}", manifest.units().size(), work.string());
     } else {
+      if (!isGrainmeshWorkFolder(work)) {
+        throw ResourceError(fmt::format("{} is not a grainmesh work folder (no grainmesh manifest.json in it), and a "
+                                        "run clears OUTPUT/work before it starts; move it away or set another "
+                                        "output.folder",
+                                        work.string()));
+      }
       fs::remove_all(work, error);
       if (error) throw ResourceError(fmt::format("cannot clear {}: {}", work.string(), error.message()));
+      fs::create_directories(work, error);
+      if (error) throw ResourceError(fmt::format("cannot create {}: {}", work.string(), error.message()));
+      writeFileAtomically(work / kWorkMarker, "a grainmesh work folder: `grainmesh run` clears it to start afresh\n");
     }
-    fs::create_directories(work, error);
-    if (error) throw ResourceError(fmt::format("cannot create {}: {}", work.string(), error.message()));
   }
   cluster.barrier();
   // The manifest's state as rank 0 saw it, for every rank.

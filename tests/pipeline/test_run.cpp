@@ -445,6 +445,33 @@ TEST_F(RunCli, ResumeWithADamagedManifestIsAnInputError) {
     EXPECT_NE(resumed.output.find("manifest.json"), std::string::npos) << resumed.output;
     EXPECT_NE(resumed.output.find("remove the work folder"), std::string::npos) << resumed.output;
   }
+  // As the message says, a run without --resume starts over.
+  const auto fresh = runCli("-q run " + path.string());
+  EXPECT_EQ(fresh.exitCode, 0) << fresh.output;
+}
+
+// OUTPUT/work is cleared on a fresh run: never when the user keeps a folder
+// of that name there (it was deleted before).
+TEST_F(RunCli, AWorkFolderThatGrainmeshDidNotMakeIsNeverCleared) {
+  const fs::path path = config("mine");
+  fs::create_directories(scratch / "mine" / "work");
+  std::ofstream(scratch / "mine" / "work" / "thesis.tex") << "precious\n";
+  std::ofstream(scratch / "mine" / "work" / "manifest.json") << "{\"format\": \"a web app\"}\n";
+  const auto refused = runCli("run " + path.string());
+  EXPECT_EQ(refused.exitCode, 4) << refused.output;
+  EXPECT_NE(refused.output.find((scratch / "mine" / "work").string() + " is not a grainmesh work folder"),
+            std::string::npos)
+      << refused.output;
+  const auto notResumed = runCli("run " + path.string() + " --resume");
+  EXPECT_EQ(notResumed.exitCode, 3) << notResumed.output;
+  EXPECT_NE(notResumed.output.find("not a grainmesh work manifest"), std::string::npos) << notResumed.output;
+  EXPECT_EQ(readBytes(scratch / "mine" / "work" / "thesis.tex"), "precious\n");
+  // Moved away, the run goes ahead; its own work folder it clears next time.
+  fs::rename(scratch / "mine" / "work", scratch / "mine" / "kept");
+  ASSERT_EQ(runCli("-q run " + path.string() + " --stop-after volume").exitCode, 0);
+  EXPECT_TRUE(fs::exists(scratch / "mine" / "work" / "volume.h5"));
+  ASSERT_EQ(runCli("-q run " + path.string()).exitCode, 0);
+  EXPECT_TRUE(fs::exists(scratch / "mine" / "surface.ply"));
 }
 
 // An input edited after a run stopped (a corrected segmentation) must not be
