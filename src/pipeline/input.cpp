@@ -51,11 +51,40 @@ std::unique_ptr<VolumeReader> mapBackgroundToVoid(std::unique_ptr<VolumeReader> 
 
 namespace {
 
+// The configuration file a key came from ("run.toml:12" -> "run.toml"), or
+// empty for defaults and --set.
+std::filesystem::path originFile(const std::string& origin) {
+  const size_t colon = origin.rfind(':');
+  if (colon == std::string::npos || colon + 1 == origin.size() ||
+      origin.find_first_not_of("0123456789", colon + 1) != std::string::npos) {
+    return {};
+  }
+  return origin.substr(0, colon);
+}
+
 std::string inputPath(const Config& config) {
   const std::string path = config.getString("input.path");
   if (path.empty()) {
     throw ConfigError("no input: set input.path in the configuration (" + config.origin("input.path") +
                       ") or pass the input file on the command line");
+  }
+  // A relative path is taken from the current folder, which surprises a run
+  // started elsewhere than its configuration: say so, and where it is.
+  std::error_code error;
+  const std::filesystem::path given(path);
+  if (given.is_relative() && path.find_first_of("*?[") == std::string::npos &&
+      !std::filesystem::exists(given, error)) {
+    const std::string origin = config.origin("input.path");
+    std::string message = fmt::format("input.path \"{}\" ({}): no such file or folder in the current folder {}; "
+                                      "relative paths of a configuration are taken from the folder grainmesh runs "
+                                      "in",
+                                      path, origin, std::filesystem::current_path(error).string());
+    const std::filesystem::path besideConfig = originFile(origin).parent_path() / given;
+    if (!originFile(origin).parent_path().empty() && std::filesystem::exists(besideConfig, error)) {
+      message += fmt::format(" ({} exists: run from {} or give an absolute path)", besideConfig.string(),
+                             originFile(origin).parent_path().string());
+    }
+    throw InputError(message);
   }
   return path;
 }

@@ -8,6 +8,7 @@
 #include <fstream>
 #include <vector>
 
+#include "grainmesh/errors.hpp"
 #include "grainmesh/io/tiff_stack.hpp"
 #include "test_support.hpp"
 
@@ -23,6 +24,37 @@ Config configFor(const std::string& inputSection) {
 void writeSlice(const std::filesystem::path& path, int32_t label, int64_t size) {
   const std::vector<int32_t> labels(static_cast<size_t>(size * size), label);
   writeTiffLabels(path, labels, size, size, {});
+}
+
+// Relative paths are taken from the current folder; a run started elsewhere
+// than its configuration is told so, and where the file is.
+TEST(Input, AMissingRelativePathSaysWhereItWasLookedForAndWhereItIs) {
+  ScratchDir dir;
+  std::filesystem::create_directories(dir / "experiment");
+  std::ofstream(dir / "experiment" / "in.h5") << "x";
+  std::ofstream(dir / "experiment" / "run.toml") << "version = 1\n[input]\npath = \"in.h5\"\n";
+  const Config config = Config::load(dir / "experiment" / "run.toml");
+  const auto cwd = std::filesystem::current_path();
+  std::filesystem::current_path(dir.path());
+  std::string message;
+  try {
+    inputFiles(config);
+  } catch (const InputError& error) {
+    message = error.what();
+  }
+  std::filesystem::current_path(cwd);
+  EXPECT_NE(message.find("input.path \"in.h5\" (" + (dir / "experiment" / "run.toml").string() + ":3)"),
+            std::string::npos)
+      << message;
+  EXPECT_NE(message.find("no such file or folder in the current folder " + dir.path().string()), std::string::npos)
+      << message;
+  EXPECT_NE(message.find((dir / "experiment" / "in.h5").string() + " exists"), std::string::npos) << message;
+  // From the configuration's folder the same path is found.
+  std::filesystem::current_path(dir / "experiment");
+  std::vector<std::filesystem::path> files;
+  EXPECT_NO_THROW(files = inputFiles(config));
+  std::filesystem::current_path(cwd);
+  EXPECT_EQ(files, std::vector<std::filesystem::path>{"in.h5"});
 }
 
 TEST(Input, FilesAreTheVolumeOrEveryLabelAndGreySlice) {
