@@ -8,11 +8,13 @@
 #include <nlohmann/json.hpp>
 
 #include "cli/cli.hpp"
+#include "grainmesh/errors.hpp"
 #include "grainmesh/io/ply_mesh.hpp"
 #include "grainmesh/io/volume_io.hpp"
 #include "grainmesh/simplify/simplify.hpp"
 #include "grainmesh/util/atomic_file.hpp"
 #include "grainmesh/util/memory.hpp"
+#include "grainmesh/verify/verify_mesh.hpp"
 
 namespace grainmesh::cli {
 namespace {
@@ -37,6 +39,7 @@ struct SimplifyArguments {
   int finalSweeps = SimplifyOptions{}.finalSweeps;
   double minStep = SimplifyOptions{}.minSmoothingStep;
   double minQuality = SimplifyOptions{}.minTriangleQuality;
+  bool noInputCheck = false;
 };
 
 double secondsSince(std::chrono::steady_clock::time_point start) {
@@ -112,6 +115,27 @@ nlohmann::json statsJson(const SimplifyStats& stats) {
             {"max_aspect_ratio", q.maxAspectRatio}}}};
 }
 
+// The simplifier keeps every voxel on the side it was on: for a mesh that
+// does not separate this volume (another volume's surface, a hand-edited one)
+// its output would be as wrong as its input, so refuse such an input.
+void checkInputSeparates(const SimplifyArguments& arguments, const VolumeReadOptions& readOptions,
+                         const SurfaceMesh& mesh, ProgressSink& progress) {
+  const auto start = std::chrono::steady_clock::now();
+  auto reader = openVolumeReader(arguments.volume, readOptions);
+  VerifyOptions options;
+  options.maxListed = 1;
+  const SeparationStats check = verifySeparation(*reader, mesh, options, progress);
+  if (check.violations > 0) {
+    throw InputError(fmt::format("{} does not separate the voxels of {}: {} of {} voxels see another label (first "
+                                 "{}). simplify needs a surface of this very volume, e.g. from `grainmesh extract`; "
+                                 "--no-input-check skips this check",
+                                 arguments.mesh, arguments.volume, check.violations, check.checkedVoxels,
+                                 describeViolation(check.listed.front())));
+  }
+  spdlog::info("input check: {} separates all {} voxels in {:.2f} s", arguments.mesh, check.checkedVoxels,
+               secondsSince(start));
+}
+
 void run(const SimplifyArguments& arguments, const GlobalOptions& global) {
   const auto start = std::chrono::steady_clock::now();
   const VolumeReadOptions readOptions = labelsOnlyReadOptions(arguments.volume, arguments.dataset);
@@ -123,6 +147,8 @@ void run(const SimplifyArguments& arguments, const GlobalOptions& global) {
   SurfaceMesh mesh = readPlyMesh(arguments.mesh);
   spdlog::info("read {} ({} x {} x {}) and {} ({} triangles) in {:.2f} s", arguments.volume, domain.dims().nx,
                domain.dims().ny, domain.dims().nz, arguments.mesh, mesh.triangleCount(), secondsSince(start));
+  auto progress = makeProgressSink(global);
+  if (!arguments.noInputCheck) checkInputSeparates(arguments, readOptions, mesh, *progress);
   SimplifyOptions options;
   options.smoothing = !arguments.noSmoothing;
   options.fallbackPlacements = !arguments.noFallbacks;
@@ -135,7 +161,6 @@ void run(const SimplifyArguments& arguments, const GlobalOptions& global) {
   options.minSmoothingStep = arguments.minStep;
   options.minTriangleQuality = arguments.minQuality;
   options.slabCells = arguments.serial ? 0 : arguments.slabCells;
-  auto progress = makeProgressSink(global);
   const SimplifyResult result = simplifySurface(mesh, domain, options, *progress);
   logStats(result.stats);
   // Double precision by default: rounding simplified vertices to float could
@@ -190,6 +215,9 @@ void setup(CLI::App& app, GlobalOptions& global) {
                       "Refuse modifications that leave a triangle below this shape quality (1 equilateral, 0 off)")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 1.0));
+  command->add_flag("--no-input-check", arguments->noInputCheck,
+                    "Do not check first that the input mesh separates the volume's voxels (exactly, as `verify` "
+                    "does)");
   command->add_flag("--no-smoothing", arguments->noSmoothing, "Collapse only, no bilaplacian smoothing");
   command->add_flag("--no-fallbacks", arguments->noFallbacks,
                     "Only the paper's placement (no midpoint/endpoint retries)");

@@ -100,6 +100,22 @@ int64_t verifyWorkingBytes(const VolumeHeader& header, int64_t triangles, const 
          (options.separation.slabSlices + 2) * sliceVoxels * kSlabVoxelBytes;
 }
 
+std::string describeViolation(const SeparationViolation& v) {
+  const std::string seen = v.seenLabel == kSeenOnSurface    ? "on the surface"
+                           : v.seenLabel == kSeenUnresolved ? "unresolved"
+                                                            : fmt::format("sees {}", v.seenLabel);
+  return fmt::format("voxel ({}, {}, {}): label {}, {}", v.voxel[0], v.voxel[1], v.voxel[2], v.expectedLabel, seen);
+}
+
+SeparationStats verifySeparation(VolumeReader& volume, const SurfaceMesh& mesh, const VerifyOptions& options,
+                                 ProgressSink& progress) {
+  validateMeshIndices(mesh);
+  const TriangleGrid grid = TriangleGrid::build(mesh, gridOptions(volume.header(), mesh, options));
+  SeparationOptions separationOptions = options.separation;
+  separationOptions.maxListedViolations = options.maxListed;
+  return checkSeparation(volume, mesh, grid, separationOptions, progress);
+}
+
 VerifyReport verifyMesh(VolumeReader& volume, const SurfaceMesh& mesh, const VerifyOptions& options,
                         ProgressSink& progress) {
   const auto start = Clock::now();
@@ -278,13 +294,7 @@ std::string formatVerifySummary(const VerifyReport& report) {
                       "unresolved; {} rays cast, {} retried)\n",
                       s.violations, s.checkedVoxels, s.unknownVoxels, s.onSurfaceVoxels, s.unresolvedVoxels,
                       s.raysCast, s.rayRetries);
-  for (const SeparationViolation& v : s.listed) {
-    const std::string seen = v.seenLabel == kSeenOnSurface    ? "on the surface"
-                             : v.seenLabel == kSeenUnresolved ? "unresolved"
-                                                              : fmt::format("sees {}", v.seenLabel);
-    text += fmt::format("  voxel ({}, {}, {}): label {}, {}\n", v.voxel[0], v.voxel[1], v.voxel[2], v.expectedLabel,
-                        seen);
-  }
+  for (const SeparationViolation& v : s.listed) text += "  " + describeViolation(v) + "\n";
   text += fmt::format("intersections:  {} intersecting triangle pairs ({} candidates)\n",
                       m.intersections.intersectingPairs, m.intersections.candidatePairs);
   for (const TrianglePair& pair : m.intersections.listed) {

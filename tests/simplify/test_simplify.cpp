@@ -327,6 +327,19 @@ TEST(Simplify, CommandLineWritesAVerifiedMesh) {
   const auto other = dir / "other.h5";
   ASSERT_EQ(testing::runCli("synth sphere --size 4x4x4 --no-optical -o " + other.string()).exitCode, 0);
   EXPECT_EQ(testing::runCli("simplify " + other.string() + " " + mid.string() + " -o " + out.string()).exitCode, 3);
+  // So is one of a volume of the same size that it does not separate: the
+  // simplifier's guarantee starts from a separating surface.
+  const auto boxes = dir / "boxes.h5", refused = dir / "refused.ply", unchecked = dir / "unchecked.ply";
+  ASSERT_EQ(testing::runCli("synth sphere-boxes --size 12x12x12 --no-optical -o " + boxes.string()).exitCode, 0);
+  const auto wrong = testing::runCli("simplify " + boxes.string() + " " + mid.string() + " -o " + refused.string());
+  EXPECT_EQ(wrong.exitCode, 3) << wrong.output;
+  EXPECT_NE(wrong.output.find("mid.ply does not separate the voxels of " + boxes.string()), std::string::npos)
+      << wrong.output;
+  EXPECT_FALSE(std::filesystem::exists(refused));
+  const auto skipped = testing::runCli("simplify " + boxes.string() + " " + mid.string() + " -o " +
+                                       unchecked.string() + " --no-input-check");
+  EXPECT_EQ(skipped.exitCode, 0) << skipped.output;
+  EXPECT_NE(testing::runCli("verify " + boxes.string() + " " + unchecked.string()).exitCode, 0);
 }
 
 }  // namespace

@@ -77,6 +77,13 @@ int64_t verifyWorkingBytes(const VolumeHeader& header, int64_t triangles, const 
 VerifyReport verifyMesh(VolumeReader& volume, const SurfaceMesh& mesh, const VerifyOptions& options,
                         ProgressSink& progress = nullProgress());
 
+// The separation check of verifyMesh alone (its grid built and freed
+// inside): what `grainmesh simplify` checks of its input, whose guarantee
+// holds only for a surface that separates the volume to begin with.
+SeparationStats verifySeparation(VolumeReader& volume, const SurfaceMesh& mesh, const VerifyOptions& options,
+                                 ProgressSink& progress = nullProgress());
+// "voxel (x, y, z): label L, sees M" (or "on the surface", "unresolved").
+std::string describeViolation(const SeparationViolation& violation);
 // The report as JSON (keys: passed, failures, volume, mesh, separation,
 // triangles, edges, intersections, quality, paper_structure, hausdorff,
 // timings_seconds) and as a short text
