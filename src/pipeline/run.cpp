@@ -137,6 +137,26 @@ bool isGrainmeshWorkFolder(const fs::path& work) {
   return manifest.is_object() && manifest.value("format", json()) == "grainmesh-work";
 }
 
+// An input inside OUTPUT/work (a previous run's volume.h5) would be deleted
+// when the run clears that folder, and OUTPUT/interpolated.h5 is replaced
+// by the run: refuse both before anything is touched.
+void refuseInputAmongOutputs(const Config& config, const fs::path& out) {
+  std::error_code error;
+  const fs::path work = fs::weakly_canonical(out / "work", error);
+  const fs::path interpolated = fs::weakly_canonical(out / "interpolated.h5", error);
+  for (const fs::path& file : inputFiles(config)) {
+    const fs::path canonical = fs::weakly_canonical(file, error);
+    const auto [workEnd, fileAt] = std::mismatch(work.begin(), work.end(), canonical.begin(), canonical.end());
+    const bool insideWork = workEnd == work.end();
+    if (insideWork || canonical == interpolated) {
+      throw ConfigError(fmt::format("input {} lies {} of output.folder {}, which the run {}; copy it elsewhere first "
+                                    "or set another output.folder",
+                                    file.string(), insideWork ? "in the work folder" : "among the outputs",
+                                    out.string(), insideWork ? "clears" : "replaces"));
+    }
+  }
+}
+
 // Adds the triangle counts of facets taken in from unit files.
 void addTriangleTotals(FacetStageStats& into, const FacetStageStats& from) {
   into.midpointTriangles += from.midpointTriangles;
@@ -359,6 +379,7 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
   std::error_code error;
   const std::string fingerprint = configFingerprint(config);
   const std::string input = inputIdentity(config);
+  refuseInputAmongOutputs(config, out);
   Manifest manifest(work / "manifest.json", fingerprint, input);
   // Rank 0 alone prepares the work folder; the others wait for it.
   std::unique_ptr<FolderLock> outputLock;

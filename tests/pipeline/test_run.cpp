@@ -450,6 +450,25 @@ TEST_F(RunCli, ResumeWithADamagedManifestIsAnInputError) {
   EXPECT_EQ(fresh.exitCode, 0) << fresh.output;
 }
 
+// A previous run's work/volume.h5 or interpolated.h5 as the input of a run
+// into the same folder: the work volume was deleted with the work folder
+// before the run read it.
+TEST_F(RunCli, AnInputAmongTheRunsOwnOutputsIsRefusedAndKept) {
+  ASSERT_EQ(runCli("-q run " + config("first").string()).exitCode, 0);
+  const fs::path folder = scratch / "first";
+  for (const fs::path& input : {folder / "work" / "volume.h5", folder / "interpolated.h5"}) {
+    const std::string before = readBytes(input);
+    ASSERT_FALSE(before.empty()) << input;
+    const fs::path path = scratch / "again.toml";
+    std::ofstream(path) << "version = 1\n[input]\npath = \"" << input.string() << "\"\n[output]\nfolder = \""
+                        << folder.string() << "\"\n";
+    const auto refused = runCli("run " + path.string());
+    EXPECT_EQ(refused.exitCode, 2) << refused.output;
+    EXPECT_NE(refused.output.find("input " + input.string() + " lies"), std::string::npos) << refused.output;
+    EXPECT_EQ(readBytes(input), before) << input;
+  }
+}
+
 // OUTPUT/work is cleared on a fresh run: never when the user keeps a folder
 // of that name there (it was deleted before).
 TEST_F(RunCli, AWorkFolderThatGrainmeshDidNotMakeIsNeverCleared) {
