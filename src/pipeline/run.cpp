@@ -183,6 +183,9 @@ int64_t directoryBytes(const fs::path& folder) {
 // dynamic hand-out can even out units of unequal cost.
 constexpr int64_t kFacetUnitsPerProcess = 8;
 constexpr int64_t kBaseBytes = int64_t{160} << 20;  // process, facet index, libraries
+// The process and its libraries before any volume work, in the in-memory
+// plan (a run of a one-voxel volume peaks at 53 MiB).
+constexpr int64_t kProcessBytes = int64_t{64} << 20;
 // work/volume.h5 is read many times (facet index, each facet tile, every
 // block's labels): stored uncompressed, a slice is read at memory speed
 // instead of being inflated each time (800x213x71: 96 s of 614 s of blocks
@@ -304,7 +307,7 @@ int64_t surfaceMeshBytes(const SurfaceMesh& mesh) {
 
 int64_t MemoryPlan::totalBytes() const {
   // The per-facet stage and the glue pass do not overlap.
-  return std::max(windowBytes + openFacetBytes, glueBytes + wholeDomainBytes);
+  return kProcessBytes + std::max(windowBytes + openFacetBytes, glueBytes + wholeDomainBytes);
 }
 
 SurfaceMesh glueRunFacets(const fs::path& folder, GlueStats* stats) {
@@ -582,11 +585,18 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
     spdlog::info("the glued surface (about {}) is simplified by spatial blocks; planned peak {}",
                  formatBytes(plan.glueBytes + plan.wholeDomainBytes), formatBytes(path.totalBytes()));
     if (path.totalBytes() > memoryLimit) {
+      // Where blocks cost more than the glued surface in memory (few, large
+      // facets), the smallest budget that works is the in-memory one.
+      const bool inMemoryIsSmaller = blockVoxels == 0 && plan.totalBytes() < path.totalBytes();
       throw ResourceError(fmt::format(
           "resources.memory_limit = {} cannot work for this volume even by spatial blocks: the run needs about {} "
-          "(per-facet stage {}, smallest block {}, final surface and outputs {}); raise the limit",
-          formatBytes(memoryLimit), formatBytes(path.totalBytes()), formatBytes(path.facetStageBytes),
-          formatBytes(path.smallestBlockBytes), formatBytes(path.outputBytes)));
+          "({}by spatial blocks {}: per-facet stage {}, smallest block {}, final surface and outputs {}); raise the "
+          "limit",
+          formatBytes(memoryLimit), formatBytes(inMemoryIsSmaller ? plan.totalBytes() : path.totalBytes()),
+          inMemoryIsSmaller ? fmt::format("{} with the glued surface in memory; ", formatBytes(plan.totalBytes()))
+                            : std::string(),
+          formatBytes(path.totalBytes()), formatBytes(path.facetStageBytes), formatBytes(path.smallestBlockBytes),
+          formatBytes(path.outputBytes)));
     }
   } else if (options.stopAfter == "blocks") {
     throw ConfigError("--stop-after blocks: this run has no block passes (its glued surface fits the memory budget and "

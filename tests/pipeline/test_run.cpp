@@ -531,6 +531,18 @@ TEST_F(RunCli, TooSmallMemoryLimitFailsEarlyWithExitFour) {
   EXPECT_NE(result.output.find("memory_limit"), std::string::npos) << result.output;
   EXPECT_NE(result.output.find("raise the limit"), std::string::npos) << result.output;
   EXPECT_FALSE(fs::exists(scratch / "small" / "surface.ply"));
+  // The figure it gives is a budget that works, and one well below it does not.
+  const std::string marker = "the run needs about ";
+  const size_t at = result.output.find(marker);
+  ASSERT_NE(at, std::string::npos) << result.output;
+  const double needed = std::stod(result.output.substr(at + marker.size()));
+  ASSERT_EQ(result.output.substr(result.output.find(' ', at + marker.size()) + 1, 3), "MiB") << result.output;
+  const auto enough = runCli("-q run " + config("small").string() + " --set resources.memory_limit=\\\"" +
+                             std::to_string(static_cast<int>(needed) + 1) + "MiB\\\"");
+  EXPECT_EQ(enough.exitCode, 0) << enough.output;
+  const auto less = runCli("-q run " + config("small").string() + " --set resources.memory_limit=\\\"" +
+                           std::to_string(static_cast<int>(needed) - 8) + "MiB\\\"");
+  EXPECT_EQ(less.exitCode, 4) << less.output;
 }
 
 TEST_F(RunCli, UnreadableMemoryLimitNamesTheLineAndKey) {

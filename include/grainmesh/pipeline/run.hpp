@@ -83,6 +83,8 @@ struct MemoryPlan {
   int64_t wholeDomainBytes = 0; // labels of the whole volume (whole-surface pass)
   double gluedFraction = 1.0;   // expected glued / midpoint triangles
   int64_t tileCubes = 0;        // per-facet stage tiles (0: whole slices)
+  // The larger of the per-facet stage and the in-memory glue pass, plus the
+  // process itself.
   int64_t totalBytes() const;
 };
 
