@@ -127,7 +127,9 @@ def check_case(seed, binary, work):
         def spread_ids(h5):
             labels = h5["labels"][...].astype(np.int64)
             region = labels >= 0
-            labels[region] = (labels[region] * 104729 + 7) % 2147483000 + 1
+            # Spread over the whole int32 range: Draco's coder once failed
+            # only for ids near 2^31 (2147483647 included).
+            labels[region] = (labels[region] * 30246233 + 7) % 2147483000 + 647
             h5["labels"][...] = labels.astype(np.int32)
         edit_labels(files, spread_ids)
     if origin:

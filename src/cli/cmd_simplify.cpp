@@ -9,6 +9,7 @@
 
 #include "cli/cli.hpp"
 #include "grainmesh/errors.hpp"
+#include "grainmesh/io/mesh_io.hpp"
 #include "grainmesh/io/ply_mesh.hpp"
 #include "grainmesh/io/volume_io.hpp"
 #include "grainmesh/simplify/simplify.hpp"
@@ -144,7 +145,7 @@ void run(const SimplifyArguments& arguments, const GlobalOptions& global) {
     auto reader = openVolumeReader(arguments.volume, readOptions);
     domain = DomainLabels::fromVolume(*reader);
   }
-  SurfaceMesh mesh = readPlyMesh(arguments.mesh);
+  SurfaceMesh mesh = readSurfaceMesh(arguments.mesh);
   spdlog::info("read {} ({} x {} x {}) and {} ({} triangles) in {:.2f} s", arguments.volume, domain.dims().nx,
                domain.dims().ny, domain.dims().nz, arguments.mesh, mesh.triangleCount(), secondsSince(start));
   auto progress = makeProgressSink(global);
@@ -188,7 +189,7 @@ void setup(CLI::App& app, GlobalOptions& global) {
   auto arguments = std::make_shared<SimplifyArguments>();
   command->add_option("volume", arguments->volume, "Label volume the mesh was extracted from (.h5, .dream3d, .vdb)")
       ->required();
-  command->add_option("mesh", arguments->mesh, "Input mesh (.ply), e.g. from `grainmesh extract`")->required();
+  command->add_option("mesh", arguments->mesh, "Input mesh (.ply, .drc, .dream3d), e.g. from `grainmesh extract`")->required();
   command->add_option("-o,--output", arguments->output, "Output mesh (.ply)")->required();
   command->add_option("--dataset", arguments->dataset, "HDF5 labels dataset (or DREAM.3D FeatureIds path)");
   command->add_option("--report-json", arguments->reportJson, "Write the statistics as JSON here");

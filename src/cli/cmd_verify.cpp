@@ -6,7 +6,7 @@
 
 #include "cli/cli.hpp"
 #include "grainmesh/errors.hpp"
-#include "grainmesh/io/ply_mesh.hpp"
+#include "grainmesh/io/mesh_io.hpp"
 #include "grainmesh/io/volume_io.hpp"
 #include "grainmesh/verify/verify_mesh.hpp"
 
@@ -26,13 +26,13 @@ struct VerifyArguments {
 void run(const VerifyArguments& arguments, GlobalOptions& global) {
   const VolumeReadOptions readOptions = labelsOnlyReadOptions(arguments.volume, arguments.dataset);
   auto reader = openVolumeReader(arguments.volume, readOptions);
-  const SurfaceMesh mesh = readPlyMesh(arguments.mesh);
+  const SurfaceMesh mesh = readSurfaceMesh(arguments.mesh);
   SurfaceMesh reference;
   VerifyOptions options;
   options.maxListed = arguments.maxList;
   options.gridCellVoxels = arguments.cellVoxels;
   if (!arguments.reference.empty()) {
-    reference = readPlyMesh(arguments.reference);
+    reference = readSurfaceMesh(arguments.reference);
     options.reference = &reference;
   }
   auto progress = makeProgressSink(global);
@@ -47,9 +47,9 @@ void setup(CLI::App& app, GlobalOptions& global) {
       "verify", "Check exactly that a boundary mesh separates the voxels of a label volume (exit 6 on failure)");
   auto arguments = std::make_shared<VerifyArguments>();
   command->add_option("volume", arguments->volume, "Label volume (.h5, .dream3d, .vdb)")->required();
-  command->add_option("mesh", arguments->mesh, "Boundary mesh (.ply)")->required();
+  command->add_option("mesh", arguments->mesh, "Boundary mesh (.ply, .drc, .dream3d)")->required();
   command->add_option("--json", arguments->json, "Write the full report as JSON here");
-  command->add_option("--reference", arguments->reference, "Reference mesh for the Hausdorff distance (.ply)");
+  command->add_option("--reference", arguments->reference, "Reference mesh for the Hausdorff distance (.ply, .drc, .dream3d)");
   command->add_option("--max-list", arguments->maxList, "List at most N violations of each kind")
       ->check(CLI::NonNegativeNumber);
   command->add_option("--cell-voxels", arguments->cellVoxels, "Acceleration grid cell size in voxels (tuning)")

@@ -293,7 +293,10 @@ Vec3 SurfaceVertexLattice::world(const LatticePoint& point) const {
   for (int a = 0; a < 3; ++a) {
     result[a] = origin_[a] + spacing_[a] * (static_cast<double>(point[a]) / static_cast<double>(kLatticeScale));
   }
-  return result;
+  // Float32 values, as the simplifier keeps every position
+  // (SimplifyOptions::float32Positions): a facet that is simplified and one
+  // that is not then agree on every vertex they share.
+  return roundedToFloat32(result);
 }
 
 }  // namespace grainmesh

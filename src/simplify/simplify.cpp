@@ -497,11 +497,12 @@ void Worker::tryCollapse(const QueueEntry& entry) {
   refuse(firstRefusal);
 }
 
-void Worker::buildCollapse(int32_t kept, int32_t removed, const Vec3& target, const std::vector<int32_t>& stars,
+void Worker::buildCollapse(int32_t kept, int32_t removed, const Vec3& requested, const std::vector<int32_t>& stars,
                            Modification& m) {
   m.moved = kept;
   m.removed = removed;
-  m.target = target;
+  m.target = s_.options.float32Positions ? roundedToFloat32(requested) : requested;
+  const Vec3& target = m.target;
   m.movedFrom = mesh_.position(kept);
   m.triangles.assign(stars.begin(), stars.end());
   m.corners.resize(m.triangles.size());
@@ -535,10 +536,10 @@ void Worker::buildCollapse(int32_t kept, int32_t removed, const Vec3& target, co
   }
 }
 
-void Worker::buildMove(int32_t v, const Vec3& target, Modification& m) {
+void Worker::buildMove(int32_t v, const Vec3& requested, Modification& m) {
   m.moved = v;
   m.removed = -1;
-  m.target = target;
+  m.target = s_.options.float32Positions ? roundedToFloat32(requested) : requested;
   m.movedFrom = mesh_.position(v);
   m.triangles.clear();
   mesh_.appendStar(v, m.triangles);
@@ -1252,6 +1253,9 @@ SimplifyResult simplifySurface(SurfaceMesh& surface, const DomainLabels& domain,
   // in Morton order of position: neighbours in space are neighbours in
   // memory, which the tests' many small lookups need.
   std::vector<uint8_t> lockedInput = lockedInputVertices(surface, options);
+  if (options.float32Positions) {
+    for (Vec3& p : surface.vertices) p = roundedToFloat32(p);
+  }
   validateSurface(surface, domain, lockedInput);
   if (options.confineToLabels) lockForeignContacts(surface, domain, *options.confineToLabels, lockedInput);
   const SpatialOrder order = spatialOrder(surface, domain);

@@ -305,6 +305,20 @@ TEST(MidpointSurface, SingleBallIsOneSphereInsideItsSurroundings) {
   EXPECT_EQ(facetsByPair(aloneTopology), (std::map<LabelPair, int>{{{-1, 1}, 1}}));
 }
 
+// Every position is a float32 value (the simplifier works in float32, and
+// facets simplified or not must agree on their shared vertices), also for a
+// spacing and origin that no binary fraction represents.
+TEST(MidpointSurface, VertexPositionsAreFloat32Values) {
+  MemoryVolume volume = makeVolume({9, 8, 7}, [](int64_t x, int64_t y, int64_t z) { return (x + 2 * y + 3 * z) % 4; });
+  volume.mutableHeader().spacing = {0.4, 0.4, 0.12};
+  volume.mutableHeader().origin = {10.1, -3.3, 0.7};
+  const ExtractResult result = extract(volume);
+  ASSERT_GT(result.mesh.vertices.size(), 100u);
+  int64_t notFloat = 0;
+  for (const Vec3& p : result.mesh.vertices) notFloat += roundedToFloat32(p) != p;
+  EXPECT_EQ(notFloat, 0);
+}
+
 TEST(MidpointSurface, SmallBallSeparatesEveryVoxel) {
   MemoryVolume volume = makeVolume({7, 7, 7}, [](int64_t x, int64_t y, int64_t z) {
     const double dx = x - 3.2, dy = y - 2.9, dz = z - 3.1;

@@ -88,13 +88,18 @@ TEST_F(RunCli, DracoQuantizationBitsKeyReachesTheDracoFile) {
     }
     return set;
   };
-  // 0 bits: float32 coordinates, so exactly the PLY's positions rounded.
-  const auto exact = runCli("-q run " + config("float").string() + " --set output.draco_quantization_bits=0");
+  // The default 0 bits: float32 coordinates, which are the PLY's own (the
+  // simplifier keeps every position in float32).
+  const auto exact = runCli("-q run " + config("float").string());
   ASSERT_EQ(exact.exitCode, 0) << exact.output;
   const SurfaceMesh ply = readPlyMesh(scratch / "float" / "surface.ply");
-  EXPECT_EQ(positions(readDracoMesh(scratch / "float" / "surface.drc")), positions(ply));
-  // The default 20 bits moves some of them onto the grid.
-  ASSERT_EQ(runCli("-q run " + config("grid").string()).exitCode, 0);
+  EXPECT_EQ(std::set<Vec3>(ply.vertices.begin(), ply.vertices.end()),
+            [&] {
+              const SurfaceMesh drc = readDracoMesh(scratch / "float" / "surface.drc");
+              return std::set<Vec3>(drc.vertices.begin(), drc.vertices.end());
+            }());
+  // 20 bits moves some of them onto the grid.
+  ASSERT_EQ(runCli("-q run " + config("grid").string() + " --set output.draco_quantization_bits=20").exitCode, 0);
   EXPECT_NE(positions(readDracoMesh(scratch / "grid" / "surface.drc")), positions(ply));
   const auto bad = runCli("run " + config("bad").string() + " --set output.draco_quantization_bits=31");
   EXPECT_EQ(bad.exitCode, 2) << bad.output;
@@ -165,6 +170,14 @@ TEST_F(RunCli, FerriteSectionsRunVerifies) {
   EXPECT_EQ(report["stages"]["verify"]["violations"], 0);
   EXPECT_EQ(report["stages"]["verify"]["intersecting_pairs"], 0);
   EXPECT_LT(report["output_triangles"].get<int64_t>() * 10, report["midpoint_triangles"].get<int64_t>());
+  // Every delivered file separates the voxels, not only the double PLY: the
+  // float32 DREAM.3D and Draco copies left 16 and 30 voxels on the wrong side
+  // before the simplifier kept its positions in float32.
+  for (const char* file : {"surface.ply", "surface.dream3d", "surface.drc"}) {
+    const auto verified =
+        runCli("verify " + (scratch / "ferrite" / "work" / "volume.h5").string() + " " + (scratch / "ferrite" / file).string());
+    EXPECT_EQ(verified.exitCode, 0) << file << ": " << verified.output;
+  }
 }
 
 // The glue stage alone on a stopped run's stored facets gives the run's own

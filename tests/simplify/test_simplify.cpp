@@ -52,6 +52,29 @@ TEST(Simplify, SphereShrinksByAnOrderOfMagnitudeAndStillSeparates) {
   expectSeparates(volume, mesh);
 }
 
+// Positions stay float32 values, so the float32 copies in DREAM.3D and Draco
+// files are the surface the tests passed; a spacing and origin no binary
+// fraction represents make every placement fall between float32 values.
+TEST(Simplify, PositionsStayFloat32ValuesAndTheFloat32CopySeparates) {
+  MemoryVolume volume = synthVolume(SynthShape::kSphereBoxes, {20, 20, 20});
+  volume.mutableHeader().spacing = {0.4, 0.4, 0.12};
+  volume.mutableHeader().origin = {10.1, -3.3, 0.7};
+  const SurfaceMesh midpoint = extractMidpointSurface(volume).mesh;
+  auto notFloat = [](const SurfaceMesh& mesh) {
+    return std::count_if(mesh.vertices.begin(), mesh.vertices.end(),
+                         [](const Vec3& p) { return roundedToFloat32(p) != p; });
+  };
+  SurfaceMesh rounded = midpoint;
+  simplifySurface(rounded, DomainLabels::fromVolume(volume));
+  EXPECT_EQ(notFloat(rounded), 0);
+  expectSeparates(volume, rounded);
+  SurfaceMesh exact = midpoint;
+  SimplifyOptions options;
+  options.float32Positions = false;
+  simplifySurface(exact, DomainLabels::fromVolume(volume), options);
+  EXPECT_GT(notFloat(exact), 0);
+}
+
 TEST(Simplify, ThreeRegionsWithBoundaryEdgesAndVertices) {
   MemoryVolume volume = synthVolume(SynthShape::kSphereBoxes, {24, 24, 24});
   SurfaceMesh mesh = extractMidpointSurface(volume).mesh;

@@ -55,7 +55,8 @@ SurfaceVertexKind surfaceVertexKind(const LatticePoint& point);
 std::vector<VoxelIndex> generatingVoxels(const LatticePoint& point);
 
 // Maps lattice points of one volume (padding included) to 64-bit ids and back,
-// and to world coordinates (origin + spacing * point / 12). Ids grow with z,
+// and to world coordinates (origin + spacing * point / 12, rounded to
+// float32). Ids grow with z,
 // then y, then x, so sorting vertices by id sorts them by slab.
 class SurfaceVertexLattice {
  public:

@@ -12,6 +12,18 @@ namespace grainmesh {
 
 using Vec3 = std::array<double, 3>;
 
+// A coordinate rounded to the nearest float32 (what float32 files store).
+// Through a volatile float: GCC 12.2's SLP vectorizer (-O2 and up) drops a
+// plain double(float(x)) round trip in vectorised lanes, returning x itself
+// (found with SurfaceVertexLattice::world, whose x and y stayed unrounded).
+inline double roundedToFloat32(double x) {
+  volatile float rounded = static_cast<float>(x);
+  return rounded;
+}
+inline Vec3 roundedToFloat32(const Vec3& p) {
+  return {roundedToFloat32(p[0]), roundedToFloat32(p[1]), roundedToFloat32(p[2])};
+}
+
 struct SurfaceMesh {
   std::vector<Vec3> vertices;  // world coordinates
   // Deterministic id of the domain element (edge, face, tetrahedron) that

@@ -45,6 +45,13 @@
 namespace grainmesh {
 
 struct SimplifyOptions {
+  // Every position is a float32 value: the input's rounded on entry, every
+  // placement and smoothing target rounded before it is tested. The tests
+  // then hold for the float32 copies that DREAM.3D, Draco and float PLY files
+  // store; unrounded, a vertex the tests let pass 1e-7 voxel from a voxel
+  // centre could cross it in such a copy (the ferrite surface's DREAM.3D file
+  // left 16 voxels on the wrong side).
+  bool float32Positions = true;
   // Bilaplacian smoothing of every merged vertex (and of its neighbours with
   // smoothNeighbours).
   bool smoothing = true;
