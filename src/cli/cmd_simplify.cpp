@@ -149,6 +149,9 @@ void run(const SimplifyArguments& arguments, const GlobalOptions& global) {
   spdlog::info("read {} ({} x {} x {}) and {} ({} triangles) in {:.2f} s", arguments.volume, domain.dims().nx,
                domain.dims().ny, domain.dims().nz, arguments.mesh, mesh.triangleCount(), secondsSince(start));
   auto progress = makeProgressSink(global);
+  // The simplifier works on float32 positions (SimplifyOptions): check the
+  // input as it will start.
+  for (Vec3& p : mesh.vertices) p = roundedToFloat32(p);
   if (!arguments.noInputCheck) checkInputSeparates(arguments, readOptions, mesh, *progress);
   SimplifyOptions options;
   options.smoothing = !arguments.noSmoothing;
@@ -164,8 +167,8 @@ void run(const SimplifyArguments& arguments, const GlobalOptions& global) {
   options.slabCells = arguments.serial ? 0 : arguments.slabCells;
   const SimplifyResult result = simplifySurface(mesh, domain, options, *progress);
   logStats(result.stats);
-  // Double precision by default: rounding simplified vertices to float could
-  // move them across the domain they were tested against.
+  // Double by default, as before positions were float32 values; --float
+  // loses nothing now.
   const PlyWriteOptions plyOptions{
       .encoding = arguments.ascii ? PlyEncoding::kAscii : PlyEncoding::kBinaryLittleEndian,
       .precision = arguments.floatPrecision ? PlyVertexPrecision::kFloat : PlyVertexPrecision::kDouble};
@@ -225,7 +228,7 @@ void setup(CLI::App& app, GlobalOptions& global) {
   command->add_flag("--serial", arguments->serial, "One priority queue over the whole mesh (no slabs)");
   command->add_flag("--ascii", arguments->ascii, "Write ascii PLY instead of binary_little_endian");
   command->add_flag("--float", arguments->floatPrecision,
-                    "Write float coordinates (smaller, but rounding may break the separation)");
+                    "Write float coordinates (half the size and lossless: every position is a float32 value)");
   command->callback([arguments, &global] { run(*arguments, global); });
 }
 
