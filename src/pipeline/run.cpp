@@ -1020,6 +1020,11 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
       } else if (triangles * kDracoTriangleBytes > room) {
         dracoOptions.maxTrianglesPerFile = std::max(kMinDracoPartTriangles, room / kDracoTriangleBytes);
       }
+      if (dracoOptions.positionQuantizationBits > 0) {
+        spdlog::warn("surface.drc is quantised to {} bits: lossy, it may leave voxels on the wrong side (the "
+                     "verification covers surface.ply; output.draco_quantization_bits = 0 is exact)",
+                     dracoOptions.positionQuantizationBits);
+      }
       try {
         for (const fs::path& path : writeDracoMesh(out / "surface.drc", surface, dracoOptions)) recordOutput(path);
       } catch (const ConfigError& error) {

@@ -98,8 +98,11 @@ TEST_F(RunCli, DracoQuantizationBitsKeyReachesTheDracoFile) {
               const SurfaceMesh drc = readDracoMesh(scratch / "float" / "surface.drc");
               return std::set<Vec3>(drc.vertices.begin(), drc.vertices.end());
             }());
-  // 20 bits moves some of them onto the grid.
-  ASSERT_EQ(runCli("-q run " + config("grid").string() + " --set output.draco_quantization_bits=20").exitCode, 0);
+  // 20 bits moves some of them onto the grid, and the run says it is lossy.
+  const auto grid = runCli("run " + config("grid").string() + " --set output.draco_quantization_bits=20");
+  ASSERT_EQ(grid.exitCode, 0) << grid.output;
+  EXPECT_NE(grid.output.find("surface.drc is quantised to 20 bits: lossy"), std::string::npos) << grid.output;
+  EXPECT_EQ(exact.output.find("lossy"), std::string::npos) << exact.output;
   EXPECT_NE(positions(readDracoMesh(scratch / "grid" / "surface.drc")), positions(ply));
   const auto bad = runCli("run " + config("bad").string() + " --set output.draco_quantization_bits=31");
   EXPECT_EQ(bad.exitCode, 2) << bad.output;
