@@ -468,8 +468,8 @@ void commitReplacingEarlierOutputs(const std::filesystem::path& path,
                        [&](const auto& output) { return output->finalPath() == candidate; });
   };
   if (!isNew(path)) std::filesystem::remove(path, error);
-  for (const auto& entry : std::filesystem::directory_iterator(path.parent_path(), error)) {
-    if (isDracoPartPath(path, entry.path()) && !isNew(entry.path())) std::filesystem::remove(entry.path(), error);
+  for (const auto& part : existingDracoParts(path)) {
+    if (!isNew(part)) std::filesystem::remove(part, error);
   }
 }
 
@@ -533,6 +533,18 @@ bool isDracoPartPath(const std::filesystem::path& path, const std::filesystem::p
     return !text.empty() && std::all_of(text.begin(), text.end(), [](char c) { return c >= '0' && c <= '9'; });
   };
   return of != std::string::npos && digits(middle.substr(0, of)) && digits(middle.substr(of + 4));
+}
+
+std::vector<std::filesystem::path> existingDracoParts(const std::filesystem::path& path) {
+  std::vector<std::filesystem::path> parts;
+  std::error_code error;
+  const std::filesystem::path folder = path.parent_path().empty() ? "." : path.parent_path();
+  for (const auto& entry : std::filesystem::directory_iterator(folder, error)) {
+    const std::filesystem::path candidate = path.parent_path() / entry.path().filename();
+    if (isDracoPartPath(path, candidate)) parts.push_back(candidate);
+  }
+  std::sort(parts.begin(), parts.end());
+  return parts;
 }
 
 std::vector<std::filesystem::path> writeDracoMesh(const std::filesystem::path& path, const SurfaceMesh& mesh,

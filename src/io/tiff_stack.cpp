@@ -691,9 +691,7 @@ bool wildcardMatch(std::string_view pattern, std::string_view name) {
 }
 
 bool hasTiffExtension(const fs::path& path) {
-  std::string ext = path.extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(),
-                 [](unsigned char c) { return std::tolower(c); });
+  const std::string ext = detail::lowercaseExtension(path);
   return ext == ".tif" || ext == ".tiff";
 }
 

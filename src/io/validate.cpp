@@ -1,6 +1,7 @@
 #include "io/validate.hpp"
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <limits>
 
@@ -9,6 +10,13 @@
 #include "grainmesh/errors.hpp"
 
 namespace grainmesh::detail {
+
+std::string lowercaseExtension(const std::filesystem::path& path) {
+  std::string extension = path.extension().string();
+  std::transform(extension.begin(), extension.end(), extension.begin(),
+                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  return extension;
+}
 
 void normalizeKnownSlices(const std::string& source, int64_t nz, std::vector<int32_t>& knownSlices) {
   std::sort(knownSlices.begin(), knownSlices.end());

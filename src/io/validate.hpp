@@ -1,6 +1,7 @@
 #pragma once
 // Checks every reader applies, so bad input fails with one message naming the
 // source, the slice and the offending value.
+#include <filesystem>
 #include <span>
 #include <string>
 #include <vector>
@@ -9,6 +10,9 @@
 #include "grainmesh/volume/volume_header.hpp"
 
 namespace grainmesh::detail {
+
+// A path's extension in lower case (".PLY" -> ".ply"): how readers pick a format.
+std::string lowercaseExtension(const std::filesystem::path& path);
 
 // Sorts the known slice list and rejects duplicates or indices outside [0, nz).
 void normalizeKnownSlices(const std::string& source, int64_t nz, std::vector<int32_t>& knownSlices);

@@ -5,6 +5,7 @@
 
 #include "grainmesh/errors.hpp"
 #include "io/hdf5_volume.hpp"
+#include "io/validate.hpp"
 #include "io/vdb_volume.hpp"
 
 namespace grainmesh {
@@ -14,8 +15,7 @@ bool VolumeHeader::isKnown(int64_t z) const {
 }
 
 VolumeFormat formatFromPath(const std::filesystem::path& path) {
-  std::string ext = path.extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
+  const std::string ext = detail::lowercaseExtension(path);
   if (ext == ".h5" || ext == ".hdf5" || ext == ".hdf") return VolumeFormat::kHdf5;
   if (ext == ".dream3d") return VolumeFormat::kDream3d;
   if (ext == ".vdb") return VolumeFormat::kVdb;

@@ -62,6 +62,9 @@ std::filesystem::path originFile(const std::string& origin) {
   return origin.substr(0, colon);
 }
 
+// A folder/glob of TIFF slices names its files by '*' and '?' (listTiffFiles).
+bool isPattern(const std::string& path) { return path.find_first_of("*?") != std::string::npos; }
+
 std::string inputPath(const Config& config) {
   const std::string path = config.getString("input.path");
   if (path.empty()) {
@@ -72,17 +75,16 @@ std::string inputPath(const Config& config) {
   // started elsewhere than its configuration: say so, and where it is.
   std::error_code error;
   const std::filesystem::path given(path);
-  if (given.is_relative() && path.find_first_of("*?[") == std::string::npos &&
-      !std::filesystem::exists(given, error)) {
+  if (given.is_relative() && !isPattern(path) && !std::filesystem::exists(given, error)) {
     const std::string origin = config.origin("input.path");
     std::string message = fmt::format("input.path \"{}\" ({}): no such file or folder in the current folder {}; "
                                       "relative paths of a configuration are taken from the folder grainmesh runs "
                                       "in",
                                       path, origin, std::filesystem::current_path(error).string());
-    const std::filesystem::path besideConfig = originFile(origin).parent_path() / given;
-    if (!originFile(origin).parent_path().empty() && std::filesystem::exists(besideConfig, error)) {
-      message += fmt::format(" ({} exists: run from {} or give an absolute path)", besideConfig.string(),
-                             originFile(origin).parent_path().string());
+    const std::filesystem::path configFolder = originFile(origin).parent_path();
+    if (!configFolder.empty() && std::filesystem::exists(configFolder / given, error)) {
+      message += fmt::format(" ({} exists: run from {} or give an absolute path)", (configFolder / given).string(),
+                             configFolder.string());
     }
     throw InputError(message);
   }
@@ -91,7 +93,7 @@ std::string inputPath(const Config& config) {
 
 bool isTiffStackInput(const std::string& path, VolumeFormat format) {
   return format == VolumeFormat::kTiffStack ||
-         (format == VolumeFormat::kAuto && (isDirectory(path) || path.find_first_of("*?") != std::string::npos ||
+         (format == VolumeFormat::kAuto && (isDirectory(path) || isPattern(path) ||
                                             formatFromPath(path) == VolumeFormat::kTiffStack));
 }
 
@@ -108,9 +110,11 @@ std::vector<std::filesystem::path> inputFiles(const Config& config) {
   return files;
 }
 
-std::string inputIdentity(const Config& config) {
+std::string inputIdentity(const Config& config) { return inputIdentity(inputFiles(config)); }
+
+std::string inputIdentity(const std::vector<std::filesystem::path>& files) {
   std::string text;
-  for (const auto& file : inputFiles(config)) {
+  for (const auto& file : files) {
     // A file that cannot be read is recorded as such: opening the input
     // reports it with the reader's own message.
     std::error_code sizeError, timeError;

@@ -140,14 +140,14 @@ bool isGrainmeshWorkFolder(const fs::path& work) {
 // An input inside OUTPUT/work (a previous run's volume.h5) would be deleted
 // when the run clears that folder, and OUTPUT/interpolated.h5 is replaced
 // by the run: refuse both before anything is touched.
-void refuseInputAmongOutputs(const Config& config, const fs::path& out) {
+void refuseInputAmongOutputs(const std::vector<fs::path>& inputs, const fs::path& out) {
   std::error_code error;
   const fs::path work = fs::weakly_canonical(out / "work", error);
   const fs::path interpolated = fs::weakly_canonical(out / "interpolated.h5", error);
-  for (const fs::path& file : inputFiles(config)) {
+  for (const fs::path& file : inputs) {
     const fs::path canonical = fs::weakly_canonical(file, error);
-    const auto [workEnd, fileAt] = std::mismatch(work.begin(), work.end(), canonical.begin(), canonical.end());
-    const bool insideWork = workEnd == work.end();
+    // Inside: the work folder's components are a prefix of the file's.
+    const bool insideWork = std::mismatch(work.begin(), work.end(), canonical.begin(), canonical.end()).first == work.end();
     if (insideWork || canonical == interpolated) {
       throw ConfigError(fmt::format("input {} lies {} of output.folder {}, which the run {}; copy it elsewhere first "
                                     "or set another output.folder",
@@ -381,8 +381,9 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
   }
   std::error_code error;
   const std::string fingerprint = configFingerprint(config);
-  const std::string input = inputIdentity(config);
-  refuseInputAmongOutputs(config, out);
+  const std::vector<fs::path> inputs = inputFiles(config);
+  const std::string input = inputIdentity(inputs);
+  refuseInputAmongOutputs(inputs, out);
   Manifest manifest(work / "manifest.json", fingerprint, input);
   // Rank 0 alone prepares the work folder; the others wait for it.
   std::unique_ptr<FolderLock> outputLock;

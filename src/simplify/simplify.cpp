@@ -257,6 +257,9 @@ class Worker {
 
  private:
   bool owns(int32_t v) const { return s_.owner[static_cast<size_t>(v)] == slab_; }
+  // A target as the mesh will store it (float32Positions), before it is
+  // deduplicated, assigned a slab or tested.
+  Vec3 stored(const Vec3& p) const { return s_.options.float32Positions ? roundedToFloat32(p) : p; }
   bool ownsStar(int32_t v) const {
     for (int32_t c = mesh_.firstCorner(v); c >= 0; c = mesh_.nextCorner(c)) {
       for (int32_t w : mesh_.triangle(c / 3)) {
@@ -440,9 +443,9 @@ void Worker::tryCollapse(const QueueEntry& entry) {
     Vec3 optimal = minimizeQuadric(quadric, midpoint, s_.options.quadricThreshold);
     // A far-off optimum of a nearly singular quadric is no better than the midpoint.
     if (length2(optimal, midpoint) > 4 * length2(pa, pb)) optimal = midpoint;
-    placements_.push_back(optimal);
+    placements_.push_back(stored(optimal));
     if (s_.options.fallbackPlacements) {
-      for (const Vec3& p : {midpoint, pa, pb}) {
+      for (const Vec3& p : {stored(midpoint), pa, pb}) {
         if (std::find(placements_.begin(), placements_.end(), p) == placements_.end()) placements_.push_back(p);
       }
     }
@@ -497,12 +500,11 @@ void Worker::tryCollapse(const QueueEntry& entry) {
   refuse(firstRefusal);
 }
 
-void Worker::buildCollapse(int32_t kept, int32_t removed, const Vec3& requested, const std::vector<int32_t>& stars,
+void Worker::buildCollapse(int32_t kept, int32_t removed, const Vec3& target, const std::vector<int32_t>& stars,
                            Modification& m) {
   m.moved = kept;
   m.removed = removed;
-  m.target = s_.options.float32Positions ? roundedToFloat32(requested) : requested;
-  const Vec3& target = m.target;
+  m.target = target;
   m.movedFrom = mesh_.position(kept);
   m.triangles.assign(stars.begin(), stars.end());
   m.corners.resize(m.triangles.size());
@@ -536,10 +538,10 @@ void Worker::buildCollapse(int32_t kept, int32_t removed, const Vec3& requested,
   }
 }
 
-void Worker::buildMove(int32_t v, const Vec3& requested, Modification& m) {
+void Worker::buildMove(int32_t v, const Vec3& target, Modification& m) {
   m.moved = v;
   m.removed = -1;
-  m.target = s_.options.float32Positions ? roundedToFloat32(requested) : requested;
+  m.target = target;
   m.movedFrom = mesh_.position(v);
   m.triangles.clear();
   mesh_.appendStar(v, m.triangles);
@@ -926,7 +928,9 @@ bool Worker::bilaplacianTarget(int32_t v, Vec3& target) {
   }
   const double minStep = s_.options.minSmoothingStep * edgeLengths / n;
   if (length2(target, p) < minStep * minStep) return false;
-  return target != p;
+  const bool moves = target != p;
+  target = stored(target);
+  return moves;
 }
 
 void Worker::trySmooth(int32_t v) {
@@ -938,6 +942,7 @@ void Worker::trySmooth(int32_t v) {
   for (int attempt = 0; attempt < (s_.options.halfStepRetry ? 2 : 1); ++attempt) {
     if (attempt == 1) {
       for (int k = 0; k < 3; ++k) target[k] = (start[k] + target[k]) / 2;
+      target = stored(target);
     }
     if (s_.slabOfPosition(target) != slab_) continue;
     ++stats.movesTried;

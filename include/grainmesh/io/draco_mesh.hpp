@@ -47,6 +47,8 @@ std::vector<std::filesystem::path> dracoPartPaths(const std::filesystem::path& p
 // Whether `candidate` is one of `path`'s parts for some N (beside it, named as
 // dracoPartPaths names them): how a new run finds an old run's parts.
 bool isDracoPartPath(const std::filesystem::path& path, const std::filesystem::path& candidate);
+// The files beside `path` that are its parts (isDracoPartPath), in name order.
+std::vector<std::filesystem::path> existingDracoParts(const std::filesystem::path& path);
 
 // Writes every part to a temporary file and renames them all into place
 // only once all are written and checked; then removes an earlier write's

@@ -22,6 +22,8 @@ std::vector<std::filesystem::path> inputFiles(const Config& config);
 // was edited or replaced since, which would otherwise mix the old input's
 // finished units into the new run. A file it cannot stat counts as "unreadable".
 std::string inputIdentity(const Config& config);
+// The same of files already listed by inputFiles.
+std::string inputIdentity(const std::vector<std::filesystem::path>& files);
 
 // Wraps `inner` so that `backgroundLabel` reads as the void region (-1).
 std::unique_ptr<VolumeReader> mapBackgroundToVoid(std::unique_ptr<VolumeReader> inner, int32_t backgroundLabel);
