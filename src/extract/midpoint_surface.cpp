@@ -541,7 +541,7 @@ ExtractResult extractMidpointSurface(VolumeReader& volume, const ExtractOptions&
                                                               stitcher.add(job);
                                                               progress.update(++done);
                                                             }));
-  stitcher.finish(SurfaceVertexLattice(header));
+  stitcher.finish(SurfaceVertexLattice(header, options.positions));
   progress.end();
   result.stats = stitcher.stats();
   result.stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();

@@ -266,8 +266,8 @@ std::vector<VoxelIndex> generatingVoxels(const LatticePoint& point) {
                                           point[0], point[1], point[2]));
 }
 
-SurfaceVertexLattice::SurfaceVertexLattice(const VolumeHeader& header)
-    : spacing_(header.spacing), origin_(header.origin) {
+SurfaceVertexLattice::SurfaceVertexLattice(const VolumeHeader& header, const PositionGrid& positions)
+    : spacing_(header.spacing), origin_(header.origin), positions_(positions) {
   const Dims& d = header.dims;
   // Lattice coordinates run from -12 (the void padding below voxel 0) to 12 n.
   sizeX_ = static_cast<uint64_t>(kLatticeScale * (d.nx + 1) + 1);
@@ -293,10 +293,10 @@ Vec3 SurfaceVertexLattice::world(const LatticePoint& point) const {
   for (int a = 0; a < 3; ++a) {
     result[a] = origin_[a] + spacing_[a] * (static_cast<double>(point[a]) / static_cast<double>(kLatticeScale));
   }
-  // Float32 values, as the simplifier keeps every position
-  // (SimplifyOptions::float32Positions): a facet that is simplified and one
-  // that is not then agree on every vertex they share.
-  return roundedToFloat32(result);
+  // The positions the simplifier keeps too (SimplifyOptions::positions): a
+  // facet that is simplified and one that is not then agree on every vertex
+  // they share.
+  return positions_.snapped(result);
 }
 
 }  // namespace grainmesh

@@ -135,11 +135,37 @@ int64_t distinctUsedPositions(const SurfaceMesh& mesh) {
   return distinctCount(positions);
 }
 
+// The distinct float32 positions of the vertices that triangles use, sorted.
+std::vector<std::array<float, 3>> usedFloatPositions(const SurfaceMesh& mesh) {
+  std::vector<bool> used(mesh.vertices.size(), false);
+  for (const auto& triangle : mesh.triangles)
+    for (int32_t v : triangle) used[v] = true;
+  std::vector<std::array<float, 3>> positions;
+  for (size_t v = 0; v < mesh.vertices.size(); ++v) {
+    const Vec3& p = mesh.vertices[v];
+    if (used[v]) positions.push_back({static_cast<float>(p[0]), static_cast<float>(p[1]), static_cast<float>(p[2])});
+  }
+  positions.resize(static_cast<size_t>(distinctCount(positions)));
+  return positions;
+}
+
+// Whether the file must decode to the mesh's own (float32) positions: no
+// quantisation, or the grid the positions were snapped to.
+bool exactPositions(const DracoWriteOptions& options) {
+  return options.grid.has_value() || options.positionQuantizationBits == 0;
+}
+
 struct PartOf {
   int32_t part = 0, parts = 0;  // 0: a whole mesh in one file
 };
 
-std::unique_ptr<draco::Mesh> buildDracoMesh(const SurfaceMesh& mesh, int64_t expectedVertices, PartOf partOf) {
+// `grid` (Kind::kDraco): two position values that no point uses, at the
+// grid's first and last corner. Draco then derives the quantisation from them
+// (origin = the smallest value per axis, range = the largest extent): exactly
+// the grid, where its explicit-quantisation options would round origin and
+// range to six decimals (Draco 1.5.5 keeps options as std::to_string text).
+std::unique_ptr<draco::Mesh> buildDracoMesh(const SurfaceMesh& mesh, int64_t expectedVertices, PartOf partOf,
+                                            const std::optional<PositionGrid>& grid) {
   const size_t triangleCount = mesh.triangles.size();
   // Points: the first (vertex, pair) seen per vertex sits in flat arrays, the
   // rare extra pairs (triple lines) in a map.
@@ -188,12 +214,24 @@ std::unique_ptr<draco::Mesh> buildDracoMesh(const SurfaceMesh& mesh, int64_t exp
 
   draco::GeometryAttribute position;
   position.Init(draco::GeometryAttribute::POSITION, nullptr, 3, draco::DT_FLOAT32, false, sizeof(float) * 3, 0);
-  const int positionId = draco.AddAttribute(position, false, static_cast<uint32_t>(mesh.vertices.size()));
+  const size_t cornerValues = grid ? 2 : 0;
+  const int positionId =
+      draco.AddAttribute(position, false, static_cast<uint32_t>(mesh.vertices.size() + cornerValues));
   draco::PointAttribute* positions = draco.attribute(positionId);
   for (size_t v = 0; v < mesh.vertices.size(); ++v) {
     const std::array<float, 3> p{static_cast<float>(mesh.vertices[v][0]), static_cast<float>(mesh.vertices[v][1]),
                                  static_cast<float>(mesh.vertices[v][2])};
     positions->SetAttributeValue(draco::AttributeValueIndex(static_cast<uint32_t>(v)), p.data());
+  }
+  if (grid) {
+    std::array<float, 3> first{}, last{};
+    for (int k = 0; k < 3; ++k) {
+      first[k] = static_cast<float>(grid->origin[k]);
+      last[k] = static_cast<float>(grid->origin[k] + grid->range());
+    }
+    positions->SetAttributeValue(draco::AttributeValueIndex(static_cast<uint32_t>(mesh.vertices.size())), first.data());
+    positions->SetAttributeValue(draco::AttributeValueIndex(static_cast<uint32_t>(mesh.vertices.size() + 1)),
+                                 last.data());
   }
 
   // Large ids: every pair becomes indices into the sorted table of the labels
@@ -253,7 +291,9 @@ std::string encode(const std::filesystem::path& path, const draco::Mesh& mesh, c
   draco::Encoder encoder;
   const int speed = 10 - options.compressionLevel;
   encoder.SetSpeedOptions(speed, speed);
-  if (options.positionQuantizationBits > 0 && box.range > 0) {
+  if (options.grid) {
+    encoder.SetAttributeQuantization(draco::GeometryAttribute::POSITION, options.grid->bits);  // see buildDracoMesh
+  } else if (options.positionQuantizationBits > 0 && box.range > 0) {
     encoder.SetAttributeExplicitQuantization(draco::GeometryAttribute::POSITION, options.positionQuantizationBits, 3,
                                              box.origin.data(), box.range);
   } else if (options.positionQuantizationBits > 0) {
@@ -407,12 +447,14 @@ void checkCounts(const DecodedMesh& decoded, const std::string& source) {
 
 
 std::string quantisationName(const DracoWriteOptions& options) {
+  if (options.grid) return fmt::format("the {}-bit position grid of step {}", options.grid->bits, options.grid->step);
   return options.positionQuantizationBits > 0
              ? fmt::format("{}-bit position quantisation", options.positionQuantizationBits)
              : std::string("rounding to float32");
 }
 
 std::string quantisationAdvice(const DracoWriteOptions& options) {
+  if (options.grid) return "the mesh's positions are not all on the grid";
   return options.positionQuantizationBits > 0 ? "raise the quantisation bits (or use 0 for none)"
                                               : "vertices closer than float32 resolution cannot be stored in Draco";
 }
@@ -427,7 +469,7 @@ std::unique_ptr<AtomicOutputPath> writeOneFile(const std::filesystem::path& path
                                                std::vector<std::array<float, 3>>* decodedPositions) {
   auto output = std::make_unique<AtomicOutputPath>(path);
   const int64_t expectedVertices = distinctUsedPositions(mesh);
-  const std::string bytes = encode(path, *buildDracoMesh(mesh, expectedVertices, partOf), options, box);
+  const std::string bytes = encode(path, *buildDracoMesh(mesh, expectedVertices, partOf, options.grid), options, box);
 
   if (options.verifyVertices) {
     const DecodedMesh check = decode(bytes, path.string() + " (encoded)");
@@ -438,6 +480,20 @@ std::unique_ptr<AtomicOutputPath> writeOneFile(const std::filesystem::path& path
                                     path.string(), quantisationName(options), expectedVertices - found,
                                     expectedVertices, check.mesh.triangles.size(), mesh.triangles.size(),
                                     quantisationAdvice(options)));
+    }
+    if (exactPositions(options)) {
+      std::vector<std::array<float, 3>> decoded;
+      for (const Vec3& p : check.mesh.vertices)
+        decoded.push_back({static_cast<float>(p[0]), static_cast<float>(p[1]), static_cast<float>(p[2])});
+      decoded.resize(static_cast<size_t>(distinctCount(decoded)));
+      const std::vector<std::array<float, 3>> expected = usedFloatPositions(mesh);
+      const auto differ = std::mismatch(expected.begin(), expected.end(), decoded.begin(), decoded.end());
+      if (differ.first != expected.end()) {
+        const auto& p = *differ.first;
+        throw Error(fmt::format("cannot write Draco mesh {}: with {} it does not decode to the mesh's own "
+                                "positions (vertex ({}, {}, {}) is not found again)",
+                                path.string(), quantisationName(options), p[0], p[1], p[2]));
+      }
     }
     if (decodedPositions) {
       for (const Vec3& p : check.mesh.vertices)
@@ -554,6 +610,9 @@ std::vector<std::filesystem::path> writeDracoMesh(const std::filesystem::path& p
   const int64_t parts = dracoPartCount(static_cast<int64_t>(mesh.triangles.size()), options);
   const std::vector<std::filesystem::path> paths = dracoPartPaths(path, parts);
   std::vector<std::unique_ptr<AtomicOutputPath>> outputs;
+  if (options.grid && options.grid->kind != PositionGrid::Kind::kDraco) {
+    throw ConfigError("cannot write Draco mesh " + path.string() + ": the given position grid is not a Draco grid");
+  }
   if (parts == 1) {
     outputs.push_back(writeOneFile(path, mesh, options, {}, {}, nullptr));
     commitReplacingEarlierOutputs(path, outputs);
@@ -562,7 +621,7 @@ std::vector<std::filesystem::path> writeDracoMesh(const std::filesystem::path& p
   // One quantisation grid for every part: the whole mesh's box, as Draco
   // would compute it for one file (float32 coordinates).
   QuantisationBox box;
-  {
+  if (!options.grid) {
     std::array<float, 3> lo, hi;
     lo.fill(std::numeric_limits<float>::infinity());
     hi.fill(-std::numeric_limits<float>::infinity());

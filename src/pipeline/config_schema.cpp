@@ -43,10 +43,11 @@ const std::vector<ConfigKey>& Config::schema() {
       key("output", "folder", T::kString, "\"grainmesh-out\"", "Folder for all outputs of a run."),
       key("output", "ply", T::kBool, "true", "Write surface.ply (binary, double vertices)."),
       key("output", "draco", T::kBool, "true", "Write surface.drc (Draco-compressed, labels as an attribute)."),
-      key("output", "draco_quantization_bits", T::kInt, "0",
-       "Draco position quantisation bits over the surface's largest side (0: none, float32: the file separates the "
-       "voxels as surface.ply does; 1..30: smaller, but lossy).",
-       {}, 0, 30),
+      key("output", "draco_quantization_bits", T::kInt, "-1",
+       "Position grid of surface.drc: 2^bits steps over the padded volume's largest side; every output holds the "
+       "grid's positions, so each file separates the voxels exactly (-1: the fewest bits giving a step of 1/1024 "
+       "voxel; 0: none, float32, a larger file; 1..24: a step of at most 1/256 voxel).",
+       {}, -1, 24),
       key("output", "dream3d", T::kBool, "true", "Write surface.dream3d (DREAM.3D triangle geometry) and surface.xdmf."),
       key("output", "glued_ply", T::kBool, "false", "Also write the glued per-facet surface, before the whole-surface pass, as glued.ply."),
       key("output", "interpolated", T::kBool, "true", "Keep the interpolated label volume as interpolated.h5."),

@@ -342,6 +342,7 @@ FacetStageStats runFacetStage(VolumeReader& volume, const FacetIndex& index, Fac
           extractOptions.layerBegin = pieceBegin;
           extractOptions.layerEnd = std::min(pieceBegin + kPieceLayers, layerEnd);
           extractOptions.cubeRect = tile.cubeRect;
+          extractOptions.positions = options.simplifyOptions.positions;
           const ExtractResult piece = extractMidpointSurface(cache, extractOptions);
           openTriangles += routeTriangles(
               piece, lattice, facetOfPair, [&](int64_t f) { return inTile[static_cast<size_t>(f)] && !stored[f]; },
@@ -455,6 +456,7 @@ FacetUnitResult computeFacetUnit(VolumeReader& volume, const FacetIndex& index, 
   extractOptions.layerBegin = unit.firstLayer;
   extractOptions.layerEnd = unit.lastLayer + 1;
   extractOptions.cubeRect = unit.cubeRect;
+  extractOptions.positions = options.simplifyOptions.positions;
   const ExtractResult piece = extractMidpointSurface(volume, extractOptions);
   routeTriangles(piece, lattice, facetOfPair, [&](int64_t f) { return inUnit[static_cast<size_t>(f)] != 0; }, open);
   result.extractSeconds = since(extractStart);

@@ -469,10 +469,17 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
                                   "--stop-after volume` first",
                                   work.string()));
   }
+  PositionGrid positions;  // of every vertex: snapped by extraction and the simplifier
   {
     auto stageStart = Clock::now();
     auto input = openInput(config);
     const VolumeHeader& header = input->header();
+    positions = positionGridFromConfig(config, header);  // a bad setting stops here, before the long stages
+    if (positions.kind == PositionGrid::Kind::kDraco) {
+      spdlog::info("positions: a {}-bit Draco grid of step {:g} (1/{:g} of the smallest voxel spacing)",
+                   positions.bits, positions.step,
+                   *std::min_element(header.spacing.begin(), header.spacing.end()) / positions.step);
+    }
     interpolated = !header.fullySegmented();
     if (!volumeDone) {
       json details = {{"input", input->source()},
@@ -612,6 +619,7 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
 
   // 3. Per-facet extraction and simplification into the store.
   SimplifyOptions simplifyOptions = simplifyOptionsFromConfig(config);
+  simplifyOptions.positions = positions;
   FacetStageOptions facetOptions;
   facetOptions.chunkLayers = chunkLayers;
   facetOptions.tileCubes = plan.tileCubes;
@@ -1013,7 +1021,9 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
       // One file when the encoder fits the budget beside the mesh, else
       // parts of as many triangles as fit (docs/formats.md).
       DracoWriteOptions dracoOptions;
-      dracoOptions.positionQuantizationBits = static_cast<int>(config.getInt("output.draco_quantization_bits"));
+      // On the grid the vertices were snapped to, or float32: exact either way.
+      dracoOptions.positionQuantizationBits = 0;
+      if (positions.kind == PositionGrid::Kind::kDraco) dracoOptions.grid = positions;
       const auto triangles = static_cast<int64_t>(surface.triangles.size());
       const int64_t room = memoryLimit - kBaseBytes - surfaceMeshBytes(surface);
       if (options.dracoPartMaxTriangles > 0) {
@@ -1021,17 +1031,7 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
       } else if (triangles * kDracoTriangleBytes > room) {
         dracoOptions.maxTrianglesPerFile = std::max(kMinDracoPartTriangles, room / kDracoTriangleBytes);
       }
-      if (dracoOptions.positionQuantizationBits > 0) {
-        spdlog::warn("surface.drc is quantised to {} bits: lossy, it may leave voxels on the wrong side (the "
-                     "verification covers surface.ply; output.draco_quantization_bits = 0 is exact)",
-                     dracoOptions.positionQuantizationBits);
-      }
-      try {
-        for (const fs::path& path : writeDracoMesh(out / "surface.drc", surface, dracoOptions)) recordOutput(path);
-      } catch (const ConfigError& error) {
-        throw ConfigError(fmt::format("{} (the run's output.draco_quantization_bits is {})", error.what(),
-                                      dracoOptions.positionQuantizationBits));
-      }
+      for (const fs::path& path : writeDracoMesh(out / "surface.drc", surface, dracoOptions)) recordOutput(path);
     }
     if (config.getBool("output.dream3d")) {
       writeDream3dSurfaceMesh(out / "surface.dream3d", surface, Dream3dMeshWriteOptions{});
@@ -1082,6 +1082,12 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
   report["voxels"] = header.dims.voxels();
   report["midpoint_triangles"] = result.midpointTriangles;
   report["output_triangles"] = result.outputTriangles;
+  report["positions"] = positions.kind == PositionGrid::Kind::kDraco
+                            ? json{{"grid", "draco"},
+                                   {"bits", positions.bits},
+                                   {"step", positions.step},
+                                   {"origin", positions.origin}}
+                            : json{{"grid", "float32"}};
   writeJsonAtomically(out / "report.json", report);
   return result;
 }

@@ -257,9 +257,9 @@ class Worker {
 
  private:
   bool owns(int32_t v) const { return s_.owner[static_cast<size_t>(v)] == slab_; }
-  // A target as the mesh will store it (float32Positions), before it is
-  // deduplicated, assigned a slab or tested.
-  Vec3 stored(const Vec3& p) const { return s_.options.float32Positions ? roundedToFloat32(p) : p; }
+  // A target as the mesh will store it (SimplifyOptions::positions), before
+  // it is deduplicated, assigned a slab or tested.
+  Vec3 stored(const Vec3& p) const { return s_.options.positions.snapped(p); }
   bool ownsStar(int32_t v) const {
     for (int32_t c = mesh_.firstCorner(v); c >= 0; c = mesh_.nextCorner(c)) {
       for (int32_t w : mesh_.triangle(c / 3)) {
@@ -1258,9 +1258,7 @@ SimplifyResult simplifySurface(SurfaceMesh& surface, const DomainLabels& domain,
   // in Morton order of position: neighbours in space are neighbours in
   // memory, which the tests' many small lookups need.
   std::vector<uint8_t> lockedInput = lockedInputVertices(surface, options);
-  if (options.float32Positions) {
-    for (Vec3& p : surface.vertices) p = roundedToFloat32(p);
-  }
+  for (Vec3& p : surface.vertices) p = options.positions.snapped(p);
   validateSurface(surface, domain, lockedInput);
   if (options.confineToLabels) lockForeignContacts(surface, domain, *options.confineToLabels, lockedInput);
   const SpatialOrder order = spatialOrder(surface, domain);

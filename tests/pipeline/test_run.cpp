@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 #include <chrono>
 #include <cstdlib>
 #include <fstream>
@@ -80,31 +82,43 @@ TEST_F(RunCli, WholePipelineWritesVerifiedOutputsThatRoundTrip) {
   EXPECT_TRUE(fs::exists(out / "verify.json"));
 }
 
-TEST_F(RunCli, DracoQuantizationBitsKeyReachesTheDracoFile) {
-  auto positions = [](const SurfaceMesh& mesh) {
-    std::set<std::array<float, 3>> set;
-    for (const Vec3& p : mesh.vertices) {
-      set.insert({static_cast<float>(p[0]), static_cast<float>(p[1]), static_cast<float>(p[2])});
+// Every output holds the positions of one Draco grid (by default the fewest
+// bits giving 1/1024 voxel), so the quantised surface.drc decodes to exactly
+// the PLY's vertices and separates the voxels as it does; 0 bits keeps float32.
+TEST_F(RunCli, DracoGridKeepsTheCompressedFileExact) {
+  auto positionSet = [](const SurfaceMesh& mesh) { return std::set<Vec3>(mesh.vertices.begin(), mesh.vertices.end()); };
+  const auto automatic = runCli("run " + config("grid").string());
+  ASSERT_EQ(automatic.exitCode, 0) << automatic.output;
+  const nlohmann::json grid = readJson(scratch / "grid" / "report.json")["positions"];
+  ASSERT_EQ(grid["grid"], "draco") << grid;
+  EXPECT_EQ(grid["bits"], 15);        // 30 padded voxels at 1/1024 voxel: 30720 steps
+  EXPECT_EQ(grid["step"], 1.0 / 1024);  // spacing 1
+  const SurfaceMesh ply = readPlyMesh(scratch / "grid" / "surface.ply");
+  for (const Vec3& p : ply.vertices) {
+    for (int k = 0; k < 3; ++k) {
+      const double steps = (p[k] - grid["origin"][k].get<double>()) / grid["step"].get<double>();
+      ASSERT_EQ(steps, std::round(steps)) << p[k];
     }
-    return set;
-  };
-  // The default 0 bits: float32 coordinates, which are the PLY's own (the
-  // simplifier keeps every position in float32).
-  const auto exact = runCli("-q run " + config("float").string());
-  ASSERT_EQ(exact.exitCode, 0) << exact.output;
-  const SurfaceMesh ply = readPlyMesh(scratch / "float" / "surface.ply");
-  EXPECT_EQ(std::set<Vec3>(ply.vertices.begin(), ply.vertices.end()),
-            [&] {
-              const SurfaceMesh drc = readDracoMesh(scratch / "float" / "surface.drc");
-              return std::set<Vec3>(drc.vertices.begin(), drc.vertices.end());
-            }());
-  // 20 bits moves some of them onto the grid, and the run says it is lossy.
-  const auto grid = runCli("run " + config("grid").string() + " --set output.draco_quantization_bits=20");
-  ASSERT_EQ(grid.exitCode, 0) << grid.output;
-  EXPECT_NE(grid.output.find("surface.drc is quantised to 20 bits: lossy"), std::string::npos) << grid.output;
-  EXPECT_EQ(exact.output.find("lossy"), std::string::npos) << exact.output;
-  EXPECT_NE(positions(readDracoMesh(scratch / "grid" / "surface.drc")), positions(ply));
-  const auto bad = runCli("run " + config("bad").string() + " --set output.draco_quantization_bits=31");
+  }
+  EXPECT_EQ(positionSet(readDracoMesh(scratch / "grid" / "surface.drc")), positionSet(ply));
+  const auto verified = runCli("verify " + (scratch / "grid" / "work" / "volume.h5").string() + " " +
+                               (scratch / "grid" / "surface.drc").string());
+  EXPECT_EQ(verified.exitCode, 0) << verified.output;
+
+  const auto none = runCli("-q run " + config("float").string() + " --set output.draco_quantization_bits=0");
+  ASSERT_EQ(none.exitCode, 0) << none.output;
+  EXPECT_EQ(readJson(scratch / "float" / "report.json")["positions"]["grid"], "float32");
+  EXPECT_EQ(positionSet(readDracoMesh(scratch / "float" / "surface.drc")),
+            positionSet(readPlyMesh(scratch / "float" / "surface.ply")));
+  EXPECT_LT(fs::file_size(scratch / "grid" / "surface.drc"), fs::file_size(scratch / "float" / "surface.drc"));
+
+  // Too coarse to keep the midpoint surface intact: refused before any work,
+  // with the bits that would do.
+  const auto coarse = runCli("run " + config("coarse").string() + " --set output.draco_quantization_bits=8");
+  EXPECT_EQ(coarse.exitCode, 2) << coarse.output;
+  EXPECT_NE(coarse.output.find("at least 13 bits"), std::string::npos) << coarse.output;
+  EXPECT_FALSE(fs::exists(scratch / "coarse" / "work" / "volume.h5"));
+  const auto bad = runCli("run " + config("bad").string() + " --set output.draco_quantization_bits=25");
   EXPECT_EQ(bad.exitCode, 2) << bad.output;
   EXPECT_NE(bad.output.find("draco_quantization_bits"), std::string::npos) << bad.output;
 }

@@ -70,7 +70,7 @@ TEST(Simplify, PositionsStayFloat32ValuesAndTheFloat32CopySeparates) {
   expectSeparates(volume, rounded);
   SurfaceMesh exact = midpoint;
   SimplifyOptions options;
-  options.float32Positions = false;
+  options.positions.kind = PositionGrid::Kind::kAnyDouble;
   simplifySurface(exact, DomainLabels::fromVolume(volume), options);
   EXPECT_GT(notFloat(exact), 0);
 }

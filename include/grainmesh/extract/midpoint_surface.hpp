@@ -22,6 +22,7 @@
 #include <optional>
 
 #include "grainmesh/io/volume_io.hpp"
+#include "grainmesh/mesh/position_grid.hpp"
 #include "grainmesh/mesh/surface_mesh.hpp"
 #include "grainmesh/util/progress.hpp"
 
@@ -40,6 +41,8 @@ struct ExtractOptions {
   // Layers in flight at once (each holds two slices and its triangles);
   // 0 = twice the TBB concurrency.
   int inFlightLayers = 0;
+  // The positions vertices are snapped to (the run's Draco grid, or float32).
+  PositionGrid positions{};
 };
 
 struct ExtractStats {

@@ -18,6 +18,7 @@
 #include <span>
 #include <vector>
 
+#include "grainmesh/mesh/position_grid.hpp"
 #include "grainmesh/mesh/surface_mesh.hpp"
 #include "grainmesh/volume/volume_header.hpp"
 
@@ -55,13 +56,13 @@ SurfaceVertexKind surfaceVertexKind(const LatticePoint& point);
 std::vector<VoxelIndex> generatingVoxels(const LatticePoint& point);
 
 // Maps lattice points of one volume (padding included) to 64-bit ids and back,
-// and to world coordinates (origin + spacing * point / 12, rounded to
-// float32). Ids grow with z,
+// and to world coordinates (origin + spacing * point / 12, snapped to the
+// allowed positions: float32 values unless told otherwise). Ids grow with z,
 // then y, then x, so sorting vertices by id sorts them by slab.
 class SurfaceVertexLattice {
  public:
   // Throws ConfigError when the volume is too large for 64-bit ids.
-  explicit SurfaceVertexLattice(const VolumeHeader& header);
+  explicit SurfaceVertexLattice(const VolumeHeader& header, const PositionGrid& positions = {});
 
   uint64_t id(const LatticePoint& point) const {
     return (static_cast<uint64_t>(point[2] + kLatticeScale) * sizeY_ + static_cast<uint64_t>(point[1] + kLatticeScale)) *
@@ -79,6 +80,7 @@ class SurfaceVertexLattice {
  private:
   uint64_t sizeX_, sizeY_, sizeZ_;
   std::array<double, 3> spacing_, origin_;
+  PositionGrid positions_;
 };
 
 // One surface triangle of a tetrahedron's marching case: corners as

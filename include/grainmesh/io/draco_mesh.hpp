@@ -12,9 +12,11 @@
 // vertices like the PLY output. Vertex and triangle order are not kept.
 #include <cstdint>
 #include <filesystem>
+#include <optional>
 #include <span>
 #include <vector>
 
+#include "grainmesh/mesh/position_grid.hpp"
 #include "grainmesh/mesh/surface_mesh.hpp"
 
 namespace grainmesh {
@@ -25,6 +27,12 @@ struct DracoWriteOptions {
   // (plus float32 rounding). 20 bits: 3.1e-5 for L = 64 voxels. 0 = none:
   // float32 coordinates, exact for float data but much larger files.
   int positionQuantizationBits = 20;
+  // The mesh's positions lie on this Draco grid (PositionGrid::Kind::kDraco,
+  // e.g. the run's): quantise on exactly it, so the file decodes to the
+  // mesh's own positions; positionQuantizationBits is then ignored. With
+  // verifyVertices, a grid file and an unquantised one are checked to decode
+  // to exactly the mesh's positions.
+  std::optional<PositionGrid> grid{};
   // 0..10 as draco_encoder's -cl: 0 is fastest (sequential connectivity, no
   // prediction), 10 smallest; 7 is draco_encoder's default.
   int compressionLevel = 7;

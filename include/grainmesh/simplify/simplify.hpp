@@ -38,6 +38,7 @@
 #include <string_view>
 #include <vector>
 
+#include "grainmesh/mesh/position_grid.hpp"
 #include "grainmesh/mesh/surface_mesh.hpp"
 #include "grainmesh/simplify/collision.hpp"
 #include "grainmesh/util/progress.hpp"
@@ -45,13 +46,13 @@
 namespace grainmesh {
 
 struct SimplifyOptions {
-  // Every position is a float32 value: the input's rounded on entry, every
-  // placement and smoothing target rounded before it is tested. The tests
-  // then hold for the float32 copies that DREAM.3D, Draco and float PLY files
-  // store; unrounded, a vertex the tests let pass 1e-7 voxel from a voxel
-  // centre could cross it in such a copy (the ferrite surface's DREAM.3D file
-  // left 16 voxels on the wrong side).
-  bool float32Positions = true;
+  // The positions the mesh may hold (float32 values unless told otherwise):
+  // the input's snapped on entry, every placement and smoothing target
+  // snapped before it is tested. The tests then hold for what the delivered
+  // files store; unrounded, a vertex the tests let pass 1e-7 voxel from a
+  // voxel centre could cross it in a float32 copy (the ferrite surface's
+  // DREAM.3D file left 16 voxels on the wrong side).
+  PositionGrid positions{};
   // Bilaplacian smoothing of every merged vertex (and of its neighbours with
   // smoothNeighbours).
   bool smoothing = true;
