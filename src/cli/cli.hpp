@@ -4,6 +4,7 @@
 // a command touches no shared file.
 #include <CLI/CLI.hpp>
 
+#include <atomic>
 #include <functional>
 #include <memory>
 #include <string>
@@ -23,9 +24,15 @@ struct GlobalOptions {
 // without one) shifted by -v / -q.
 void applyLogLevel(const GlobalOptions& options, const std::string& base = "info");
 
+// What a progress sink does once a signal has set interruptFlag(): throw
+// InterruptedError from its next call (a command without units of its own),
+// or nothing (`run`, which stops at unit boundaries itself).
+enum class OnInterrupt { kThrow, kContinue };
+
 // Terminal bar with rate and ETA when stderr is a terminal, else a plain
 // line every few seconds (batch jobs).
-std::unique_ptr<ProgressSink> makeProgressSink(const GlobalOptions& options);
+std::unique_ptr<ProgressSink> makeProgressSink(const GlobalOptions& options,
+                                               OnInterrupt onInterrupt = OnInterrupt::kThrow);
 
 using CommandSetup = std::function<void(CLI::App& app, GlobalOptions& options)>;
 struct CommandEntry {
@@ -68,5 +75,25 @@ namespace grainmesh::cli {
 // `--dataset` names the HDF5 labels dataset, or for a .dream3d file the
 // FeatureIds path (the HDF5 default "/labels" keeps DREAM.3D's default).
 VolumeReadOptions labelsOnlyReadOptions(const std::string& volumePath, const std::string& dataset);
+
+}  // namespace grainmesh::cli
+
+#include <filesystem>
+
+namespace grainmesh::cli {
+
+// Before any work, so a typo costs nothing: `path` (the value of `what`, e.g.
+// "-o") must be a file that can be created (its folder exists and is
+// writable; it is not a folder) and none of `inputs` (the same file, also
+// through links: writing it would destroy the input). Throws ConfigError
+// (exit 2) for a clash or a folder, ResourceError (exit 4) for a folder that
+// is missing or not writable.
+void checkOutputPath(const std::string& what, const std::filesystem::path& path,
+                     const std::vector<std::filesystem::path>& inputs = {});
+
+// Set by SIGINT / SIGTERM (handlers installed in main): `run` stops at its
+// next unit boundary, the other commands at their next progress update
+// (InterruptedError, exit 5), leaving no output behind.
+std::atomic<bool>& interruptFlag();
 
 }  // namespace grainmesh::cli

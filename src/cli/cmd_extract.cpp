@@ -15,7 +15,7 @@
 #include "cli/cli.hpp"
 #include "grainmesh/extract/facet_table.hpp"
 #include "grainmesh/extract/midpoint_surface.hpp"
-#include "grainmesh/io/ply_mesh.hpp"
+#include "grainmesh/io/mesh_io.hpp"
 #include "grainmesh/io/volume_io.hpp"
 #include "grainmesh/mesh/topology.hpp"
 #include "grainmesh/util/atomic_file.hpp"
@@ -64,6 +64,13 @@ bool floatKeepsLattice(const VolumeHeader& header) {
 
 void run(const ExtractArguments& arguments, const GlobalOptions& global) {
   const auto start = std::chrono::steady_clock::now();
+  const std::vector<std::filesystem::path> inputs{arguments.volume};
+  checkSurfaceMeshExtension(arguments.output, "-o");
+  checkOutputPath("-o", arguments.output, inputs);
+  const std::filesystem::path facetPath =
+      arguments.facets.empty() ? defaultFacetTablePath(arguments.output) : std::filesystem::path(arguments.facets);
+  checkOutputPath("--facets", facetPath, inputs);
+  if (!arguments.reportJson.empty()) checkOutputPath("--report-json", arguments.reportJson, inputs);
   const VolumeReadOptions readOptions = labelsOnlyReadOptions(arguments.volume, arguments.dataset);
   auto reader = openVolumeReader(arguments.volume, readOptions);
   const VolumeHeader header = reader->header();
@@ -116,12 +123,7 @@ void run(const ExtractArguments& arguments, const GlobalOptions& global) {
     spdlog::info("writing double coordinates: float cannot resolve 1/12 voxel this far from the origin");
     doublePrecision = true;
   }
-  const PlyWriteOptions plyOptions{
-      .encoding = arguments.ascii ? PlyEncoding::kAscii : PlyEncoding::kBinaryLittleEndian,
-      .precision = doublePrecision ? PlyVertexPrecision::kDouble : PlyVertexPrecision::kFloat};
-  writePlyMesh(arguments.output, extracted.mesh, plyOptions);
-  const std::filesystem::path facetPath =
-      arguments.facets.empty() ? defaultFacetTablePath(arguments.output) : std::filesystem::path(arguments.facets);
+  writeSurfaceMesh(arguments.output, extracted.mesh, {.ascii = arguments.ascii, .floatPly = !doublePrecision});
   writeFacetTable(facetPath, topology);
   spdlog::debug("writing: {}", cpuStep());
   if (!arguments.reportJson.empty()) {
@@ -149,7 +151,7 @@ void setup(CLI::App& app, GlobalOptions& global) {
   auto* command = app.add_subcommand("extract", "Extract the midpoint surface (marching tetrahedra) of a label volume");
   auto arguments = std::make_shared<ExtractArguments>();
   command->add_option("volume", arguments->volume, "Label volume (.h5, .dream3d, .vdb), fully segmented")->required();
-  command->add_option("-o,--output", arguments->output, "Output mesh (.ply)")->required();
+  command->add_option("-o,--output", arguments->output, "Output mesh (.ply, .drc or .dream3d, by extension)")->required();
   command->add_option("--facets", arguments->facets, "Facet table CSV (default: MESH.facets.csv beside the mesh)");
   command->add_option("--dataset", arguments->dataset, "HDF5 labels dataset (or DREAM.3D FeatureIds path)");
   command->add_option("--report-json", arguments->reportJson, "Write counts and timings as JSON here");

@@ -4,7 +4,7 @@
 #include <spdlog/spdlog.h>
 
 #include "cli/cli.hpp"
-#include "grainmesh/io/ply_mesh.hpp"
+#include "grainmesh/io/mesh_io.hpp"
 #include "grainmesh/pipeline/run.hpp"
 
 namespace grainmesh::cli {
@@ -17,14 +17,11 @@ struct GlueArguments {
 };
 
 void run(const GlueArguments& arguments) {
+  checkSurfaceMeshExtension(arguments.output, "-o");
+  checkOutputPath("-o", arguments.output);
   GlueStats stats;
   const SurfaceMesh surface = glueRunFacets(arguments.folder, &stats);
-  // Double coordinates: the simplified vertices are off the grid, and a
-  // rounded copy could put a voxel on the wrong side.
-  const PlyWriteOptions plyOptions{
-      .encoding = arguments.ascii ? PlyEncoding::kAscii : PlyEncoding::kBinaryLittleEndian,
-      .precision = PlyVertexPrecision::kDouble};
-  writePlyMesh(arguments.output, surface, plyOptions);
+  writeSurfaceMesh(arguments.output, surface, {.ascii = arguments.ascii});
   spdlog::info("glued {} facets: {} triangles, {} vertices ({} shared) in {:.2f} s; wrote {}", stats.facets,
                stats.triangles, stats.vertices, stats.sharedVertices, stats.seconds, arguments.output);
 }
@@ -35,7 +32,7 @@ void setup(CLI::App& app, GlobalOptions& /*global*/) {
   auto arguments = std::make_shared<GlueArguments>();
   command->add_option("folder", arguments->folder, "Output folder of a `grainmesh run` (or its work/ folder)")
       ->required();
-  command->add_option("-o,--output", arguments->output, "Glued surface (.ply, double coordinates)")->required();
+  command->add_option("-o,--output", arguments->output, "Glued surface (.ply, .drc or .dream3d, by extension)")->required();
   command->add_flag("--ascii", arguments->ascii, "Write ascii PLY instead of binary_little_endian");
   command->callback([arguments] { run(*arguments); });
 }

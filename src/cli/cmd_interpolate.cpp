@@ -221,9 +221,9 @@ void setup(CLI::App& app, GlobalOptions& global) {
   command->add_option("--gradient-scale", o.gradientScale,
                       "gradient mode: |grad| giving boundary likelihood 1 (0 = 95th percentile)")
       ->capture_default_str();
-  command->add_option("--init", arguments->init, "random, bracket, nearest or distance (default bracket)");
+  command->add_option("--init", arguments->init, "linear, random, bracket, nearest or distance (default linear)");
   command->add_option("--neighbours", arguments->neighbours,
-                      "uniform or inverse-distance neighbour weights (default inverse-distance)");
+                      "uniform, inverse-distance or inverse-square-distance neighbour weights (default inverse-distance)");
   command->add_option("--distance-margin", o.distanceMargin, "Distance method: clamp distances at N voxels")
       ->capture_default_str();
   command->add_option("--seed", o.seed, "Random seed")->capture_default_str();

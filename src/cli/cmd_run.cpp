@@ -4,10 +4,13 @@
 // exit code 5; --resume continues.
 #include <fmt/format.h>
 #include <spdlog/sinks/basic_file_sink.h>
+#include <spdlog/sinks/ringbuffer_sink.h>
 #include <spdlog/spdlog.h>
 #include <tbb/global_control.h>
 
+#include <algorithm>
 #include <atomic>
+#include <fstream>
 #include <csignal>
 #include <filesystem>
 #include <cstdio>
@@ -24,8 +27,6 @@
 namespace grainmesh::cli {
 namespace {
 
-std::atomic<bool> stopRequested{false};
-extern "C" void requestStop(int) { stopRequested.store(true); }
 
 struct RunArguments {
   std::string config;
@@ -56,6 +57,72 @@ std::pair<int, int> parseShare(const std::string& text) {
   return {share, shares};
 }
 
+// run.log in the output folder: what the run logs at the configuration's
+// level (-q quiets the terminal only). Lines are held in memory until the
+// folder is this run's (RunOptions::onFolderReady), so a run refused at its
+// start (the folder in use, a missing input) leaves the last run's log as it
+// was; the error that ends a run is its last line.
+class RunLog {
+ public:
+  RunLog(std::filesystem::path path, spdlog::level::level_enum level) : path_(std::move(path)), level_(level) {
+    buffer_ = std::make_shared<spdlog::sinks::ringbuffer_sink_mt>(kBufferedLines);
+    buffer_->set_pattern(kPattern);
+    buffer_->set_level(level_);
+    spdlog::default_logger()->sinks().push_back(buffer_);
+  }
+  RunLog(const RunLog&) = delete;
+  RunLog& operator=(const RunLog&) = delete;
+  ~RunLog() {
+    remove(buffer_);
+    remove(file_);
+  }
+
+  void start(bool append) {
+    try {
+      {
+        std::ofstream file(path_, append ? std::ios::app : std::ios::trunc);
+        for (const std::string& line : buffer_->last_formatted()) file << line;
+        if (!file) throw spdlog::spdlog_ex("cannot open it for writing");
+      }
+      file_ = std::make_shared<spdlog::sinks::basic_file_sink_mt>(path_.string(), false);
+      file_->set_pattern(kPattern);
+      file_->set_level(level_);
+      spdlog::default_logger()->sinks().push_back(file_);
+    } catch (const spdlog::spdlog_ex& failure) {
+      spdlog::warn("cannot write {}: {}", path_.string(), failure.what());
+    }
+    remove(buffer_);
+  }
+
+  void recordFatal(const std::string& what) {
+    if (!file_) return;
+    file_->log(spdlog::details::log_msg(spdlog::source_loc{}, "grainmesh", spdlog::level::err, what));
+    file_->flush();
+  }
+
+ private:
+  static constexpr size_t kBufferedLines = 10000;
+  static constexpr const char* kPattern = "[%Y-%m-%d %H:%M:%S.%e] [%l] %v";
+
+  static void remove(std::shared_ptr<spdlog::sinks::sink>& sink) {
+    if (!sink) return;
+    auto& sinks = spdlog::default_logger()->sinks();
+    sinks.erase(std::remove(sinks.begin(), sinks.end(), sink), sinks.end());
+    sink.reset();
+  }
+  template <class Sink>
+  static void remove(std::shared_ptr<Sink>& sink) {
+    std::shared_ptr<spdlog::sinks::sink> base = sink;
+    remove(base);
+    sink.reset();
+  }
+
+  std::filesystem::path path_;
+  spdlog::level::level_enum level_;
+  std::shared_ptr<spdlog::sinks::ringbuffer_sink_mt> buffer_;
+  std::shared_ptr<spdlog::sinks::basic_file_sink_mt> file_;
+};
+
 int environmentInt(const char* name) {
   const char* value = std::getenv(name);
   return value ? std::atoi(value) : 0;
@@ -81,36 +148,24 @@ void run(const RunArguments& arguments, GlobalOptions& global) {
   if (threads > 0) threadLimit.emplace(tbb::global_control::max_allowed_parallelism, static_cast<size_t>(threads));
 
   const std::filesystem::path out = config.getString("output.folder");
-  std::shared_ptr<spdlog::sinks::basic_file_sink_mt> fileSink;
-  // One log file per run: rank 0 (or the single process) writes it.
+  // One log file per run: rank 0 (or the single process) writes it, at the
+  // configuration's level shifted by -v only; the terminal keeps -q.
+  std::optional<RunLog> runLog;
   if (config.getBool("log.file") && !out.empty() && cluster.isCoordinator() && arguments.share.empty()) {
-    std::error_code error;
-    std::filesystem::create_directories(out, error);
-    if (!error) {
-      try {
-        fileSink = std::make_shared<spdlog::sinks::basic_file_sink_mt>((out / "run.log").string(), !arguments.resume);
-        spdlog::default_logger()->sinks().push_back(fileSink);
-      } catch (const spdlog::spdlog_ex& failure) {
-        spdlog::warn("cannot write {}: {}", (out / "run.log").string(), failure.what());
-      }
-    }
+    const auto consoleLevel = spdlog::get_level();
+    const auto fileLevel = static_cast<spdlog::level::level_enum>(
+        std::clamp(static_cast<int>(spdlog::level::from_str(config.getString("log.level"))) -
+                       std::max(global.verbosity, 0),
+                   static_cast<int>(spdlog::level::trace), static_cast<int>(spdlog::level::err)));
+    spdlog::default_logger()->sinks().front()->set_level(consoleLevel);
+    spdlog::set_level(std::min(consoleLevel, fileLevel));
+    runLog.emplace(out / "run.log", fileLevel);
   }
-  struct SinkRemover {
-    std::shared_ptr<spdlog::sinks::basic_file_sink_mt> sink;
-    ~SinkRemover() {
-      if (!sink) return;
-      auto& sinks = spdlog::default_logger()->sinks();
-      sinks.erase(std::remove(sinks.begin(), sinks.end(), sink), sinks.end());
-    }
-  } remover{fileSink};
 
-  stopRequested.store(false);
-  std::signal(SIGTERM, requestStop);
-  std::signal(SIGINT, requestStop);
   RunOptions options;
   options.resume = arguments.resume;
   options.maxSeconds = arguments.maxTime;
-  options.stopRequested = &stopRequested;
+  options.stopRequested = &interruptFlag();
   options.pauseAfterBatches = arguments.pauseAfterBatches;
   options.pauseStage = arguments.pauseStage;
   options.pauseMarker = arguments.pauseMarker;
@@ -123,10 +178,15 @@ void run(const RunArguments& arguments, GlobalOptions& global) {
     std::tie(options.share, options.shares) = parseShare(arguments.share);
     options.resume = true;  // a share never clears the work of the others
   }
-  auto progress = makeProgressSink(global);
-  const RunResult result = runPipeline(config, options, *progress);
-  std::signal(SIGTERM, SIG_DFL);
-  std::signal(SIGINT, SIG_DFL);
+  if (runLog) options.onFolderReady = [&] { runLog->start(arguments.resume); };
+  auto progress = makeProgressSink(global, OnInterrupt::kContinue);
+  RunResult result;
+  try {
+    result = runPipeline(config, options, *progress);
+  } catch (const std::exception& error) {
+    if (runLog) runLog->recordFatal(error.what());
+    throw;
+  }
   if (!result.complete) {
     // unitsRun counts the distributed units (gaps, facet units) only.
     const std::string units =

@@ -1,9 +1,13 @@
 // grainmesh simplify VOLUME MESH.ply -o OUT.ply: smooth-and-simplify a
 // separating surface against the label volume it came from (paper 5.1-5.2).
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <chrono>
+#include <string>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
@@ -15,6 +19,7 @@
 #include "grainmesh/simplify/simplify.hpp"
 #include "grainmesh/util/atomic_file.hpp"
 #include "grainmesh/util/memory.hpp"
+#include "grainmesh/verify/mesh_checks.hpp"
 #include "grainmesh/verify/verify_mesh.hpp"
 
 namespace grainmesh::cli {
@@ -137,8 +142,64 @@ void checkInputSeparates(const SimplifyArguments& arguments, const VolumeReadOpt
                secondsSince(start));
 }
 
+// The simplifier keeps a closed, consistently wound surface so; what it is
+// given must be one (what `verify` checks of the mesh alone, but for the
+// self-intersection search: degenerate and duplicate triangles, bad label
+// pairs, open, non-manifold and misoriented edges). Indices are the file's.
+void checkInputMesh(const SimplifyArguments& arguments, const SurfaceMesh& mesh) {
+  validateMeshIndices(mesh);
+  const MeshCheckOptions options{.maxListed = 1};
+  MeshCheckStats stats;
+  checkTriangles(mesh, options, stats);
+  const EdgeCheckStats edges = checkEdges(mesh, options);
+  std::vector<std::string> problems;
+  if (stats.badLabelTriangles > 0) {
+    problems.push_back(fmt::format("{} triangles with a bad label pair (first: triangle {})", stats.badLabelTriangles,
+                                   stats.listedBadLabels.front()));
+  }
+  if (stats.degenerateTriangles > 0) {
+    problems.push_back(fmt::format("{} degenerate triangles (first: triangle {})", stats.degenerateTriangles,
+                                   stats.listedDegenerate.front()));
+  }
+  std::vector<std::array<int32_t, 4>> sorted(mesh.triangles.size());
+  for (size_t t = 0; t < mesh.triangles.size(); ++t) {
+    std::array<int32_t, 3> v = mesh.triangles[t];
+    std::sort(v.begin(), v.end());
+    sorted[t] = {v[0], v[1], v[2], static_cast<int32_t>(t)};
+  }
+  std::sort(sorted.begin(), sorted.end());
+  int64_t duplicates = 0;
+  std::array<int32_t, 2> firstDuplicate{};
+  for (size_t i = 1; i < sorted.size(); ++i) {
+    if (std::equal(sorted[i].begin(), sorted[i].begin() + 3, sorted[i - 1].begin())) {
+      if (duplicates++ == 0) firstDuplicate = {sorted[i - 1][3], sorted[i][3]};
+    }
+  }
+  if (duplicates > 0) {
+    problems.push_back(fmt::format("{} duplicate triangles (first: triangles {} and {})", duplicates,
+                                   firstDuplicate[0], firstDuplicate[1]));
+  }
+  auto edgeProblem = [&](int64_t count, const std::vector<EdgeRecord>& listed, const char* kind) {
+    if (count == 0) return;
+    problems.push_back(fmt::format("{} {} edges (first: vertices {} - {})", count, kind, listed.front().v0,
+                                   listed.front().v1));
+  };
+  edgeProblem(edges.openEdges, edges.listedOpen, "open");
+  edgeProblem(edges.nonManifoldEdges, edges.listedNonManifold, "non-manifold");
+  edgeProblem(edges.windingErrors, edges.listedWinding, "misoriented");
+  if (!problems.empty()) {
+    throw InputError(fmt::format("{} is not a closed multi-region surface: {}. simplify needs one, e.g. from "
+                                 "`grainmesh extract` (`grainmesh verify` lists every problem)",
+                                 arguments.mesh, fmt::join(problems, "; ")));
+  }
+}
+
 void run(const SimplifyArguments& arguments, const GlobalOptions& global) {
   const auto start = std::chrono::steady_clock::now();
+  const std::vector<std::filesystem::path> inputs{arguments.volume, arguments.mesh};
+  checkSurfaceMeshExtension(arguments.output, "-o");
+  checkOutputPath("-o", arguments.output, inputs);
+  if (!arguments.reportJson.empty()) checkOutputPath("--report-json", arguments.reportJson, inputs);
   const VolumeReadOptions readOptions = labelsOnlyReadOptions(arguments.volume, arguments.dataset);
   DomainLabels domain;
   {
@@ -152,7 +213,10 @@ void run(const SimplifyArguments& arguments, const GlobalOptions& global) {
   // The simplifier works on float32 positions (SimplifyOptions): check the
   // input as it will start.
   for (Vec3& p : mesh.vertices) p = roundedToFloat32(p);
-  if (!arguments.noInputCheck) checkInputSeparates(arguments, readOptions, mesh, *progress);
+  if (!arguments.noInputCheck) {
+    checkInputMesh(arguments, mesh);
+    checkInputSeparates(arguments, readOptions, mesh, *progress);
+  }
   SimplifyOptions options;
   options.smoothing = !arguments.noSmoothing;
   options.fallbackPlacements = !arguments.noFallbacks;
@@ -169,10 +233,7 @@ void run(const SimplifyArguments& arguments, const GlobalOptions& global) {
   logStats(result.stats);
   // Double by default, as before positions were float32 values; --float
   // loses nothing now.
-  const PlyWriteOptions plyOptions{
-      .encoding = arguments.ascii ? PlyEncoding::kAscii : PlyEncoding::kBinaryLittleEndian,
-      .precision = arguments.floatPrecision ? PlyVertexPrecision::kFloat : PlyVertexPrecision::kDouble};
-  writePlyMesh(arguments.output, mesh, plyOptions);
+  writeSurfaceMesh(arguments.output, mesh, {.ascii = arguments.ascii, .floatPly = arguments.floatPrecision});
   if (!arguments.reportJson.empty()) {
     nlohmann::json report = statsJson(result.stats);
     report["volume"] = arguments.volume;
@@ -193,7 +254,7 @@ void setup(CLI::App& app, GlobalOptions& global) {
   command->add_option("volume", arguments->volume, "Label volume the mesh was extracted from (.h5, .dream3d, .vdb)")
       ->required();
   command->add_option("mesh", arguments->mesh, "Input mesh (.ply, .drc, .dream3d), e.g. from `grainmesh extract`")->required();
-  command->add_option("-o,--output", arguments->output, "Output mesh (.ply)")->required();
+  command->add_option("-o,--output", arguments->output, "Output mesh (.ply, .drc or .dream3d, by extension)")->required();
   command->add_option("--dataset", arguments->dataset, "HDF5 labels dataset (or DREAM.3D FeatureIds path)");
   command->add_option("--report-json", arguments->reportJson, "Write the statistics as JSON here");
   command->add_option("--target", arguments->target,
@@ -220,7 +281,7 @@ void setup(CLI::App& app, GlobalOptions& global) {
       ->capture_default_str()
       ->check(CLI::Range(0.0, 1.0));
   command->add_flag("--no-input-check", arguments->noInputCheck,
-                    "Do not check first that the input mesh separates the volume's voxels (exactly, as `verify` "
+                    "Do not check first that the input mesh is a closed surface that separates the volume's voxels (as `verify` "
                     "does)");
   command->add_flag("--no-smoothing", arguments->noSmoothing, "Collapse only, no bilaplacian smoothing");
   command->add_flag("--no-fallbacks", arguments->noFallbacks,

@@ -24,6 +24,11 @@ struct VerifyArguments {
 };
 
 void run(const VerifyArguments& arguments, GlobalOptions& global) {
+  if (!arguments.json.empty()) {
+    std::vector<std::filesystem::path> inputs{arguments.volume, arguments.mesh};
+    if (!arguments.reference.empty()) inputs.emplace_back(arguments.reference);
+    checkOutputPath("--json", arguments.json, inputs);
+  }
   const VolumeReadOptions readOptions = labelsOnlyReadOptions(arguments.volume, arguments.dataset);
   auto reader = openVolumeReader(arguments.volume, readOptions);
   const SurfaceMesh mesh = readSurfaceMesh(arguments.mesh);
@@ -37,9 +42,10 @@ void run(const VerifyArguments& arguments, GlobalOptions& global) {
   }
   auto progress = makeProgressSink(global);
   const VerifyReport report = verifyMesh(*reader, mesh, options, *progress);
-  if (!arguments.json.empty()) writeVerifyReportJson(arguments.json, report);
+  // The summary first: a report that cannot be saved must not hide a FAIL.
   std::cout << fmt::format("file:           {}\n", arguments.mesh) << formatVerifySummary(report) << std::flush;
   if (!report.passed()) global.exitCode = static_cast<int>(ExitCode::kVerifyFailed);
+  if (!arguments.json.empty()) writeVerifyReportJson(arguments.json, report);
 }
 
 void setup(CLI::App& app, GlobalOptions& global) {

@@ -5,6 +5,7 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
+#include <csignal>
 #include <iostream>
 
 #include "cli/cli.hpp"
@@ -12,6 +13,22 @@
 #include "grainmesh/pipeline/cluster.hpp"
 
 namespace grainmesh::cli {
+
+std::atomic<bool>& interruptFlag() {
+  static std::atomic<bool> flag{false};
+  return flag;
+}
+
+namespace {
+// The first signal asks the command to stop cleanly; a second one, for a
+// phase that does not look (reading a large file), ends the process at once.
+extern "C" void requestInterrupt(int signal) {
+  if (interruptFlag().exchange(true)) {
+    std::signal(signal, SIG_DFL);
+    std::raise(signal);
+  }
+}
+}  // namespace
 
 std::vector<CommandEntry>& commandRegistry() {
   static std::vector<CommandEntry> registry;
@@ -43,6 +60,10 @@ int main(int argc, char** argv) {
                "Less log output (repeatable)");
   app.add_flag("--no-progress", options.noProgress, "Do not show progress");
   app.parse_complete_callback([&] { cli::applyLogLevel(options); });
+  // -v, -q and --no-progress also after the subcommand's name.
+  app.fallthrough();
+  std::signal(SIGTERM, cli::requestInterrupt);
+  std::signal(SIGINT, cli::requestInterrupt);
 
   auto& registry = cli::commandRegistry();
   std::sort(registry.begin(), registry.end(), [](const auto& a, const auto& b) { return a.order < b.order; });

@@ -7,6 +7,7 @@
 #include <string>
 
 #include "cli/cli.hpp"
+#include "grainmesh/errors.hpp"
 
 namespace grainmesh::cli {
 namespace {
@@ -15,9 +16,11 @@ using Clock = std::chrono::steady_clock;
 
 class ConsoleProgress final : public ProgressSink {
  public:
-  ConsoleProgress(bool terminal, bool enabled) : terminal_(terminal), enabled_(enabled) {}
+  ConsoleProgress(bool terminal, bool enabled, OnInterrupt onInterrupt)
+      : terminal_(terminal), enabled_(enabled), onInterrupt_(onInterrupt) {}
 
   void begin(std::string_view task, int64_t total) override {
+    stopIfInterrupted();
     std::lock_guard lock(mutex_);
     task_ = task;
     total_ = total;
@@ -26,6 +29,7 @@ class ConsoleProgress final : public ProgressSink {
   }
 
   void update(int64_t done) override {
+    stopIfInterrupted();
     std::lock_guard lock(mutex_);
     done_ = done;
     const auto now = Clock::now();
@@ -45,6 +49,12 @@ class ConsoleProgress final : public ProgressSink {
   }
 
  private:
+  void stopIfInterrupted() const {
+    if (onInterrupt_ == OnInterrupt::kThrow && interruptFlag().load(std::memory_order_relaxed)) {
+      throw InterruptedError("interrupted by a signal; nothing was written");
+    }
+  }
+
   void draw(Clock::time_point now, bool) {
     const double seconds = std::chrono::duration<double>(now - start_).count();
     const double fraction = total_ > 0 ? static_cast<double>(done_) / static_cast<double>(total_) : 0.0;
@@ -66,6 +76,7 @@ class ConsoleProgress final : public ProgressSink {
 
   std::mutex mutex_;
   bool terminal_, enabled_;
+  OnInterrupt onInterrupt_;
   std::string task_;
   int64_t total_ = 0, done_ = 0;
   Clock::time_point start_, last_;
@@ -73,9 +84,9 @@ class ConsoleProgress final : public ProgressSink {
 
 }  // namespace
 
-std::unique_ptr<ProgressSink> makeProgressSink(const GlobalOptions& options) {
+std::unique_ptr<ProgressSink> makeProgressSink(const GlobalOptions& options, OnInterrupt onInterrupt) {
   return std::make_unique<ConsoleProgress>(::isatty(STDERR_FILENO) == 1,
-                                           !options.noProgress && options.verbosity >= 0);
+                                           !options.noProgress && options.verbosity >= 0, onInterrupt);
 }
 
 }  // namespace grainmesh::cli

@@ -1,5 +1,7 @@
 #include "grainmesh/io/mesh_io.hpp"
 
+#include <fmt/format.h>
+
 #include <string>
 #include <vector>
 
@@ -26,6 +28,28 @@ SurfaceMesh readSurfaceMesh(const std::filesystem::path& path) {
   }
   throw InputError(path.string() + ": unknown mesh format '" + extension +
                    "' (expected .ply, .drc or .dream3d)");
+}
+
+void checkSurfaceMeshExtension(const std::filesystem::path& path, const std::string& what) {
+  const std::string extension = detail::lowercaseExtension(path);
+  if (extension == ".ply" || extension == ".drc" || extension == ".dream3d") return;
+  throw ConfigError(fmt::format("{} {}: unknown mesh format '{}' (expected .ply, .drc or .dream3d)", what,
+                                path.string(), extension));
+}
+
+void writeSurfaceMesh(const std::filesystem::path& path, const SurfaceMesh& mesh,
+                      const SurfaceMeshWriteOptions& options) {
+  checkSurfaceMeshExtension(path, "output");
+  const std::string extension = detail::lowercaseExtension(path);
+  if (extension == ".ply") {
+    writePlyMesh(path, mesh,
+                 {.encoding = options.ascii ? PlyEncoding::kAscii : PlyEncoding::kBinaryLittleEndian,
+                  .precision = options.floatPly ? PlyVertexPrecision::kFloat : PlyVertexPrecision::kDouble});
+  } else if (extension == ".drc") {
+    writeDracoMesh(path, mesh, {.positionQuantizationBits = 0});
+  } else {
+    writeDream3dSurfaceMesh(path, mesh, Dream3dMeshWriteOptions{});
+  }
 }
 
 }  // namespace grainmesh

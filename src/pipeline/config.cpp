@@ -5,6 +5,7 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <cmath>
 #include <fstream>
 #include <sstream>
 #include <toml++/toml.h>
@@ -79,6 +80,10 @@ toml::table checkValue(const ConfigKey& key, const toml::node& node, const std::
     return ConfigError(fmt::format("{}: key '{}' must be {}{}", location, key.path(), typeName(key.type), example));
   };
   auto checkRange = [&](double value) {
+    // TOML allows nan and inf, which would pass every comparison below.
+    if (!std::isfinite(value)) {
+      throw ConfigError(fmt::format("{}: key '{}' is {}; expected a finite number", location, key.path(), value));
+    }
     if ((key.minimum && value < *key.minimum) || (key.maximum && value > *key.maximum)) {
       std::string range = key.minimum && key.maximum ? fmt::format("between {} and {}", *key.minimum, *key.maximum)
                           : key.minimum              ? fmt::format(">= {}", *key.minimum)
@@ -120,6 +125,7 @@ toml::table checkValue(const ConfigKey& key, const toml::node& node, const std::
       for (const toml::node& element : *array) {
         if (key.type == ConfigType::kIntArray) {
           if (!element.is_integer()) throw typeError();
+          checkRange(static_cast<double>(*element.value<int64_t>()));
           result.push_back(*element.value<int64_t>());
         } else {
           if (!element.is_number()) throw typeError();

@@ -124,6 +124,21 @@ class Manifest {
 // its manifest is written (or when that is damaged).
 constexpr const char* kWorkMarker = ".grainmesh-work";
 
+// The files a run delivers in its output folder (docs/formats.md), as far as
+// they exist: a fresh run removes an earlier run's before it starts. Not
+// config.toml, which may be the very configuration being run (it is
+// replaced at the end).
+std::vector<fs::path> earlierRunOutputs(const fs::path& out) {
+  std::vector<fs::path> found;
+  std::error_code error;
+  for (const char* name : {"surface.ply", "surface.drc", "surface.dream3d", "surface.xdmf", "glued.ply",
+                           "interpolated.h5", "report.json", "verify.json"}) {
+    if (fs::exists(out / name, error)) found.push_back(out / name);
+  }
+  for (const fs::path& part : existingDracoParts(out / "surface.drc")) found.push_back(part);
+  return found;
+}
+
 // A run clears OUTPUT/work before it starts afresh: only when it is missing,
 // empty, marked or holds a grainmesh manifest (folders of earlier versions),
 // never a folder of the user's.
@@ -384,6 +399,16 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
   const std::vector<fs::path> inputs = inputFiles(config);
   const std::string input = inputIdentity(inputs);
   refuseInputAmongOutputs(inputs, out);
+  // All that can be checked without the folder, before anything in it
+  // changes: a typo in the input path or a bad value must not cost the
+  // previous run's results.
+  {
+    auto opened = openInput(config);
+    (void)positionGridFromConfig(config, opened->header());
+  }
+  (void)memoryLimitBytes(config);
+  (void)interpolateOptionsFromConfig(config);
+  (void)simplifyOptionsFromConfig(config);
   Manifest manifest(work / "manifest.json", fingerprint, input);
   // Rank 0 alone prepares the work folder; the others wait for it.
   std::unique_ptr<FolderLock> outputLock;
@@ -423,11 +448,19 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
       }
       fs::remove_all(work, error);
       if (error) throw ResourceError(fmt::format("cannot clear {}: {}", work.string(), error.message()));
+      // An earlier run's deliveries go too: a new run that writes fewer
+      // files, stops or fails must not leave them beside its own as if they
+      // were its results.
+      for (const fs::path& earlier : earlierRunOutputs(out)) {
+        fs::remove(earlier, error);
+        if (error) throw ResourceError(fmt::format("cannot remove {}: {}", earlier.string(), error.message()));
+      }
       fs::create_directories(work, error);
       if (error) throw ResourceError(fmt::format("cannot create {}: {}", work.string(), error.message()));
       writeFileAtomically(work / kWorkMarker, "a grainmesh work folder: `grainmesh run` clears it to start afresh\n");
     }
   }
+  if (coordinator && options.onFolderReady) options.onFolderReady();
   cluster.barrier();
   // The manifest's state as rank 0 saw it, for every rank.
   auto doneEverywhere = [&](const std::string& unit) {
@@ -449,6 +482,11 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
       throw InterruptedError(fmt::format("--max-time {} s reached at a unit boundary; run again with --resume to "
                                          "continue",
                                          options.maxSeconds));
+    }
+  };
+  auto stopIfSignalled = [&](const char* where) {
+    if (options.stopRequested && options.stopRequested->load()) {
+      throw InterruptedError(fmt::format("stopped by a signal {}; run again with --resume to continue", where));
     }
   };
   json report = {{"config_fingerprint", fingerprint}, {"stages", json::object()}};
@@ -1005,7 +1043,10 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
     std::vector<uint64_t>().swap(surface.vertexIds);
     result.outputTriangles = static_cast<int64_t>(surface.triangles.size());
 
-    // 6. Outputs, each written atomically.
+    // 6. Outputs, each written atomically. A signal that came during the last
+    // pass stops the run here (exit 5; --resume redoes that pass), as it would
+    // at a unit boundary; --max-time lets the few remaining steps finish.
+    stopIfSignalled("before the outputs");
     auto outputStart = Clock::now();
     json outputs = json::object();
     auto recordOutput = [&](const fs::path& path) {
@@ -1060,6 +1101,7 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
       report["stages"]["verify"] = {{"skipped", reason}};
     }
     if (config.getBool("verify.enabled") && verifyFits) {
+      stopIfSignalled("after the outputs, before verification");
       auto verifyStart = Clock::now();
       const VerifyReport verifyReport = verifyMesh(*volume, surface, VerifyOptions{}, progress);
       writeVerifyReportJson(out / "verify.json", verifyReport);

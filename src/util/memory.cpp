@@ -9,6 +9,7 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <regex>
 #include <string>
 
 #include "grainmesh/errors.hpp"
@@ -65,16 +66,14 @@ std::string formatBytes(int64_t bytes) {
 }
 
 int64_t parseBytes(const std::string& text) {
-  size_t pos = 0;
-  double number = 0;
-  try {
-    number = std::stod(text, &pos);
-  } catch (const std::exception&) {
-    throw ConfigError("'" + text + "' is not a size; expected e.g. \"2GiB\", \"512MiB\" or a byte count");
-  }
-  std::string unit;
-  for (; pos < text.size(); ++pos)
-    if (!std::isspace(static_cast<unsigned char>(text[pos]))) unit += static_cast<char>(std::tolower(text[pos]));
+  const std::string expected = "'" + text + "' is not a size; expected e.g. \"2GiB\", \"512MiB\" or a byte count";
+  // A decimal number (no sign, no hex), then an optional unit in one word.
+  static const std::regex pattern(R"(^\s*([0-9]+(\.[0-9]*)?([eE][0-9]+)?)\s*([A-Za-z]*)\s*$)");
+  std::smatch match;
+  if (!std::regex_match(text, match, pattern)) throw ConfigError(expected);
+  const double number = std::stod(match[1].str());
+  std::string unit = match[4].str();
+  for (char& c : unit) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
   double factor = 0;
   if (unit.empty() || unit == "b") factor = 1;
   else if (unit == "k" || unit == "kib") factor = 1024.0;
@@ -85,10 +84,13 @@ int64_t parseBytes(const std::string& text) {
   else if (unit == "gb") factor = 1e9;
   else if (unit == "t" || unit == "tib") factor = 1024.0 * 1024 * 1024 * 1024;
   else if (unit == "tb") factor = 1e12;
-  if (factor == 0 || number < 0 || !std::isfinite(number)) {
-    throw ConfigError("'" + text + "' is not a size; expected e.g. \"2GiB\", \"512MiB\" or a byte count");
+  if (factor == 0 || !std::isfinite(number)) throw ConfigError(expected);
+  const double bytes = number * factor;
+  constexpr double kLargest = 4611686018427387904.0;  // 2^62: room for sums of budgets
+  if (!(bytes < kLargest)) {
+    throw ConfigError("'" + text + "' is too large a size; expected at most 4 EiB (4194304 TiB)");
   }
-  return static_cast<int64_t>(number * factor);
+  return static_cast<int64_t>(bytes);
 }
 
 }  // namespace grainmesh

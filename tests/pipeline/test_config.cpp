@@ -56,6 +56,20 @@ TEST(Config, WrongTypeNamesKeyAndExpectedType) {
       << size;
 }
 
+// TOML's nan and inf pass every comparison; ids and slice numbers stay int32.
+TEST(Config, NonFiniteNumbersAndValuesBeyondInt32AreErrors) {
+  const std::string nan = errorOf("version = 1\n[interpolate]\ntemperature = nan\n");
+  EXPECT_NE(nan.find("run.toml:3: key 'interpolate.temperature' is nan; expected a finite number"), std::string::npos)
+      << nan;
+  EXPECT_NE(errorOf("version = 1\n[simplify]\nmin_triangle_quality = nan\n").find("finite"), std::string::npos);
+  EXPECT_NE(errorOf("version = 1\n[input]\nslice_spacing = inf\n").find("finite"), std::string::npos);
+  EXPECT_NE(errorOf("version = 1\n[input]\norigin = [0.0, -inf, 0.0]\n").find("finite"), std::string::npos);
+  const std::string index = errorOf("version = 1\n[input]\nslice_indices = [0, 1, 4294967296]\n");
+  EXPECT_NE(index.find("is 4294967296; expected a value between 0 and 2147483647"), std::string::npos) << index;
+  EXPECT_NE(errorOf("version = 1\n[input]\nbackground_label = 4294967296\n").find("between -1 and 2147483647"),
+            std::string::npos);
+}
+
 TEST(Config, OutOfRangeAndBadChoiceAreErrors) {
   EXPECT_NE(errorOf("version = 1\n[resources]\nthreads = -3\n").find("between 0 and 4096"), std::string::npos);
   EXPECT_NE(errorOf("version = 1\n[input]\nformat = \"png\"\n").find("expected one of"), std::string::npos);

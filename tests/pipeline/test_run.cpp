@@ -555,6 +555,40 @@ TEST_F(RunCli, LogLevelKeySetsTheLogOutputAndVerbosityShiftsIt) {
   EXPECT_EQ(shifted.output.find("[D]"), std::string::npos) << shifted.output;
 }
 
+// A fresh run over a finished folder leaves none of the earlier run's
+// deliveries beside its own; run.log holds the run's info lines under -q and
+// ends with the error that stopped it; a run refused before it owns the
+// folder (a missing input) changes nothing in it.
+TEST_F(RunCli, AFreshRunReplacesTheEarlierRunsFilesAndItsLogRecordsTheEnd) {
+  const fs::path out = scratch / "again";
+  ASSERT_EQ(runCli("-q run " + config("again").string()).exitCode, 0);
+  EXPECT_TRUE(fs::exists(out / "surface.drc") && fs::exists(out / "surface.dream3d"));
+  EXPECT_NE(readBytes(out / "run.log").find("run finished"), std::string::npos);  // -q quiets the terminal only
+
+  const auto fewer = runCli("-q run " + config("again").string() +
+                            " --set output.draco=false --set output.dream3d=false --set output.interpolated=false");
+  ASSERT_EQ(fewer.exitCode, 0) << fewer.output;
+  for (const char* gone : {"surface.drc", "surface.dream3d", "surface.xdmf", "interpolated.h5"}) {
+    EXPECT_FALSE(fs::exists(out / gone)) << gone;
+  }
+  EXPECT_TRUE(fs::exists(out / "surface.ply"));
+
+  const std::string log = readBytes(out / "run.log"), ply = readBytes(out / "surface.ply");
+  const auto missing = runCli("-q run " + config("again").string() + " --set input.path=" +
+                              (scratch / "nothere.h5").string());
+  EXPECT_EQ(missing.exitCode, 3) << missing.output;
+  EXPECT_EQ(readBytes(out / "run.log"), log);
+  EXPECT_EQ(readBytes(out / "surface.ply"), ply);
+  EXPECT_TRUE(fs::exists(out / "work" / "manifest.json"));
+
+  const auto tooSmall = runCli("-q run " + config("again").string() + " --set resources.memory_limit=40MiB");
+  ASSERT_EQ(tooSmall.exitCode, 4) << tooSmall.output;
+  const std::string failedLog = readBytes(out / "run.log");
+  const size_t lastLine = failedLog.rfind('\n', failedLog.size() - 2);
+  const std::string last = failedLog.substr(lastLine == std::string::npos ? 0 : lastLine + 1);
+  EXPECT_NE(last.find("[error] resources.memory_limit = 40.0 MiB cannot work"), std::string::npos) << failedLog;
+}
+
 TEST_F(RunCli, TooSmallMemoryLimitFailsEarlyWithExitFour) {
   const auto result = runCli("run " + config("small").string() + " --set resources.memory_limit=\\\"1MiB\\\"");
   EXPECT_EQ(result.exitCode, 4) << result.output;

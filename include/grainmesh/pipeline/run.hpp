@@ -12,6 +12,7 @@
 // and runs everything else; the outputs are byte-identical to a single
 // process's.
 #include <atomic>
+#include <functional>
 #include <cstdint>
 #include <filesystem>
 #include <string>
@@ -32,6 +33,10 @@ struct RunOptions {
   // Set (e.g. by a signal handler) to stop at the next unit boundary, or
   // inside the whole-surface and block simplifications, which are long.
   const std::atomic<bool>* stopRequested = nullptr;
+  // Called once the output folder is this run's (locked, its work folder
+  // checked and cleared or resumed), before anything is computed: where the
+  // CLI starts run.log, so a run refused earlier leaves the last one's log.
+  std::function<void()> onFolderReady;
   // Tests of that stop: act as if the signal came during the first of those
   // simplifications.
   bool stopInFirstSimplification = false;
