@@ -96,4 +96,9 @@ void checkOutputPath(const std::string& what, const std::filesystem::path& path,
 // (InterruptedError, exit 5), leaving no output behind.
 std::atomic<bool>& interruptFlag();
 
+// Option checks with short messages (CLI11's own print DBL_MAX in full) that
+// also refuse nan: a number >= 0, or > 0.
+CLI::Validator nonNegativeNumber();
+CLI::Validator positiveNumber();
+
 }  // namespace grainmesh::cli

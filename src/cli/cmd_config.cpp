@@ -4,6 +4,7 @@
 #include <iostream>
 
 #include "cli/cli.hpp"
+#include "grainmesh/errors.hpp"
 
 namespace grainmesh::cli {
 
@@ -31,6 +32,18 @@ Config resolveConfig(const ConfigOptions& options) {
 
 namespace {
 
+const char* shortTypeName(ConfigType type) {
+  switch (type) {
+    case ConfigType::kBool: return "bool";
+    case ConfigType::kInt: return "int";
+    case ConfigType::kFloat: return "float";
+    case ConfigType::kString: return "string";
+    case ConfigType::kIntArray: return "int list";
+    case ConfigType::kFloatArray: return "float list";
+  }
+  return "";
+}
+
 void setup(CLI::App& app, GlobalOptions&) {
   auto* command = app.add_subcommand("config", "Print the resolved configuration (defaults + file + --set)");
   auto options = std::make_shared<ConfigOptions>();
@@ -43,11 +56,15 @@ void setup(CLI::App& app, GlobalOptions&) {
   command->callback([options, positional, keys] {
     if (*keys) {
       for (const ConfigKey& key : Config::schema()) {
-        std::cout << fmt::format("{:32} {:24} {}\n", key.path(), key.defaultToml, key.description);
+        std::cout << fmt::format("{:32} {:10} {:24} {}\n", key.path(), shortTypeName(key.type), key.defaultToml,
+                                 key.description);
       }
       return;
     }
     ConfigOptions resolved = *options;
+    if (!positional->empty() && !options->file.empty() && *positional != options->file) {
+      throw ConfigError(fmt::format("two configurations ({} and --config {}); give one", *positional, options->file));
+    }
     if (!positional->empty()) resolved.file = *positional;
     std::cout << resolveConfig(resolved).toToml();
   });

@@ -13,6 +13,7 @@
 #include <nlohmann/json.hpp>
 
 #include "cli/cli.hpp"
+#include "grainmesh/errors.hpp"
 #include "grainmesh/extract/facet_table.hpp"
 #include "grainmesh/extract/midpoint_surface.hpp"
 #include "grainmesh/io/mesh_io.hpp"
@@ -88,6 +89,11 @@ void run(const ExtractArguments& arguments, const GlobalOptions& global) {
   };
   ExtractResult extracted = extractMidpointSurface(*reader, {}, *progress);
   reader.reset();
+  if (extracted.mesh.triangles.empty()) {
+    // As `run`: no region means no surface, not an empty file that verifies.
+    throw InputError(fmt::format("{}: every voxel is void (label -1); there is no boundary surface to extract",
+                                 arguments.volume));
+  }
   const ExtractStats& stats = extracted.stats;
   spdlog::info("midpoint surface of {} x {} x {}: {} vertices, {} triangles in {:.2f} s ({:.2f} M triangles/s)",
                dims.nx, dims.ny, dims.nz, extracted.mesh.vertexCount(), extracted.mesh.triangleCount(), stats.seconds,

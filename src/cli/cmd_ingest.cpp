@@ -1,5 +1,6 @@
 // grainmesh ingest: read any supported input (config [input]) and write it as
 // .vdb (sparse, Blosc) or HDF5 per the conventions.
+#include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
 #include <chrono>
@@ -14,6 +15,23 @@
 namespace grainmesh::cli {
 namespace {
 
+// `text` as a TOML basic string: any path, quotes and backslashes included.
+std::string tomlBasicString(const std::string& text) {
+  std::string quoted = "\"";
+  for (const char c : text) {
+    const auto byte = static_cast<unsigned char>(c);
+    if (c == '"' || c == '\\') {
+      quoted += '\\';
+      quoted += c;
+    } else if (byte < 0x20 || byte == 0x7f) {
+      quoted += fmt::format("\\u{:04X}", byte);
+    } else {
+      quoted += c;
+    }
+  }
+  return quoted + "\"";
+}
+
 void setup(CLI::App& app, GlobalOptions& global) {
   auto* command = app.add_subcommand("ingest", "Convert an input volume or TIFF stack to .vdb or .h5");
   auto options = std::make_shared<ConfigOptions>();
@@ -25,7 +43,8 @@ void setup(CLI::App& app, GlobalOptions& global) {
   command->callback([options, input, output, &global] {
     Config config = resolveConfig(*options);
     applyLogLevel(global, config.getString("log.level"));
-    if (!input->empty()) config.set("input.path=\"" + *input + "\"");
+    if (!input->empty()) config.set("input.path=" + tomlBasicString(*input));
+    checkOutputPath("-o", *output, {config.getString("input.path")});
     const auto start = std::chrono::steady_clock::now();
     auto reader = openInput(config);
     const VolumeHeader& header = reader->header();

@@ -210,7 +210,9 @@ void setup(CLI::App& app, GlobalOptions& global) {
   command->add_flag("--resume", arguments->resume,
                     "Continue the work recorded in the output folder's work/ (safe on a first run)");
   command->add_option("--max-time", arguments->maxTime,
-                      "Stop at the next unit boundary after this many seconds (exit code 5; --resume continues)");
+                      "Stop at the next unit boundary after this many seconds (exit code 5; --resume continues; "
+                      "0: no limit)")
+      ->check(nonNegativeNumber());
   command->add_option("--debug-pause-after-batches", arguments->pauseAfterBatches,
                       "Testing: after N unit boundaries (see --debug-pause-stage), create --debug-pause-marker "
                       "and wait (for kill -9)")

@@ -258,11 +258,12 @@ void setup(CLI::App& app, GlobalOptions& global) {
   command->add_option("--dataset", arguments->dataset, "HDF5 labels dataset (or DREAM.3D FeatureIds path)");
   command->add_option("--report-json", arguments->reportJson, "Write the statistics as JSON here");
   command->add_option("--target", arguments->target,
-                      "Stop once at most this many triangles remain (default 0: remove all that can go)");
+                      "Stop once at most this many triangles remain (default 0: remove all that can go)")
+      ->check(nonNegativeNumber());
   command->add_option("--index-cell", arguments->indexCell, "Self-intersection index cell size in voxels (tuning)")
-      ->check(CLI::PositiveNumber);
+      ->check(positiveNumber());
   command->add_option("--slab-cells", arguments->slabCells, "Slab width in index cells for parallel phases (tuning)")
-      ->check(CLI::PositiveNumber);
+      ->check(positiveNumber());
   command->add_flag("--smooth-neighbours", arguments->smoothNeighbours,
                     "Also smooth the merged vertex's neighbours after each collapse (the paper; slower)");
   command->add_flag("--requeue-ring", arguments->requeueRing,
@@ -270,12 +271,12 @@ void setup(CLI::App& app, GlobalOptions& global) {
   command->add_option("--final-sweeps", arguments->finalSweeps,
                       "Re-queue all remaining edges this many times at the end while that still helps")
       ->capture_default_str()
-      ->check(CLI::NonNegativeNumber);
+      ->check(nonNegativeNumber());
   command->add_flag("--half-step", arguments->halfStep, "Retry a refused smoothing move at half the step");
   command->add_option("--min-step", arguments->minStep,
                       "Skip smoothing moves shorter than this fraction of the mean edge length")
       ->capture_default_str()
-      ->check(CLI::NonNegativeNumber);
+      ->check(nonNegativeNumber());
   command->add_option("--min-quality", arguments->minQuality,
                       "Refuse modifications that leave a triangle below this shape quality (1 equilateral, 0 off)")
       ->capture_default_str()

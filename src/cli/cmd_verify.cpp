@@ -57,9 +57,9 @@ void setup(CLI::App& app, GlobalOptions& global) {
   command->add_option("--json", arguments->json, "Write the full report as JSON here");
   command->add_option("--reference", arguments->reference, "Reference mesh for the Hausdorff distance (.ply, .drc, .dream3d)");
   command->add_option("--max-list", arguments->maxList, "List at most N violations of each kind")
-      ->check(CLI::NonNegativeNumber);
+      ->check(nonNegativeNumber());
   command->add_option("--cell-voxels", arguments->cellVoxels, "Acceleration grid cell size in voxels (tuning)")
-      ->check(CLI::PositiveNumber);
+      ->check(positiveNumber());
   command->add_option("--dataset", arguments->dataset, "HDF5 labels dataset (or DREAM.3D FeatureIds path)");
   command->callback([arguments, &global] { run(*arguments, global); });
 }

@@ -2,6 +2,8 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <cmath>
+#include <string>
 #include <cstring>
 
 #include "cli/cli.hpp"
@@ -33,5 +35,28 @@ void checkOutputPath(const std::string& what, const std::filesystem::path& path,
                                     std::strerror(errno)));
   }
 }
+
+namespace {
+
+CLI::Validator numberAbove(double bound, bool orEqual, const std::string& name) {
+  return CLI::Validator(
+      [bound, orEqual](std::string& text) -> std::string {
+        double value = 0;
+        size_t used = 0;
+        try {
+          value = std::stod(text, &used);
+        } catch (const std::exception&) {
+          used = 0;
+        }
+        const bool fits = used == text.size() && std::isfinite(value) && (orEqual ? value >= bound : value > bound);
+        return fits ? std::string() : fmt::format("{} is not a number {} {}", text, orEqual ? ">=" : ">", bound);
+      },
+      name);
+}
+
+}  // namespace
+
+CLI::Validator nonNegativeNumber() { return numberAbove(0, true, "NUMBER >= 0"); }
+CLI::Validator positiveNumber() { return numberAbove(0, false, "NUMBER > 0"); }
 
 }  // namespace grainmesh::cli

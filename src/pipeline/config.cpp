@@ -52,6 +52,21 @@ std::string suggestion(const std::string& section, const std::string& name) {
   return best.empty() ? "" : fmt::format(" (did you mean '{}'?)", best);
 }
 
+// The nearest section name for a misspelt one.
+std::string sectionSuggestion(const std::string& section) {
+  std::string best;
+  size_t bestDistance = 3;
+  for (const ConfigKey& key : Config::schema()) {
+    if (key.section.empty()) continue;
+    const size_t distance = editDistance(key.section, section);
+    if (distance < bestDistance) {
+      bestDistance = distance;
+      best = key.section;
+    }
+  }
+  return best.empty() ? "" : fmt::format(" (did you mean [{}]?)", best);
+}
+
 const char* typeName(ConfigType type) {
   switch (type) {
     case ConfigType::kBool: return "a boolean (true/false)";
@@ -85,7 +100,9 @@ toml::table checkValue(const ConfigKey& key, const toml::node& node, const std::
       throw ConfigError(fmt::format("{}: key '{}' is {}; expected a finite number", location, key.path(), value));
     }
     if ((key.minimum && value < *key.minimum) || (key.maximum && value > *key.maximum)) {
-      std::string range = key.minimum && key.maximum ? fmt::format("between {} and {}", *key.minimum, *key.maximum)
+      std::string range = key.minimum && key.maximum && *key.minimum == *key.maximum
+                              ? fmt::format("of {} (the only one this build reads)", *key.minimum)
+                          : key.minimum && key.maximum ? fmt::format("between {} and {}", *key.minimum, *key.maximum)
                           : key.minimum              ? fmt::format(">= {}", *key.minimum)
                                                      : fmt::format("<= {}", *key.maximum);
       throw ConfigError(fmt::format("{}: key '{}' is {}; expected a value {}", location, key.path(), value, range));
@@ -168,7 +185,8 @@ struct Config::Impl {
         bool knownSection = false;
         for (const ConfigKey& key : schema()) knownSection = knownSection || key.section == section;
         if (!knownSection || section.empty()) {
-          throw ConfigError(fmt::format("{}: unknown section [{}]", where(sourceName, name.source()), section));
+          throw ConfigError(fmt::format("{}: unknown section [{}]{}", where(sourceName, name.source()), section,
+                                        sectionSuggestion(section)));
         }
         for (auto&& [keyName, value] : *table) {
           const std::string keyText(keyName.str());
@@ -181,6 +199,12 @@ struct Config::Impl {
         }
       } else {
         const ConfigKey* key = findKey("", section);
+        bool isSection = false;
+        for (const ConfigKey& known : schema()) isSection = isSection || (!section.empty() && known.section == section);
+        if (!key && isSection && node.is_array()) {
+          throw ConfigError(fmt::format("{}: [[{}]] is an array of tables; expected one [{}] section",
+                                        where(sourceName, name.source()), section, section));
+        }
         if (!key) {
           throw ConfigError(fmt::format("{}: unknown key '{}'{}", where(sourceName, name.source()), section,
                                         suggestion("", section)));
@@ -228,6 +252,10 @@ Config Config::parse(const std::string& text, const std::string& sourceName) {
 }
 
 Config Config::load(const std::filesystem::path& path) {
+  std::error_code error;
+  if (std::filesystem::is_directory(path, error)) {
+    throw ConfigError(path.string() + ": is a folder; expected a configuration file (TOML)");
+  }
   std::ifstream stream(path, std::ios::binary);
   if (!stream) throw ConfigError(path.string() + ": cannot read the configuration file");
   std::stringstream text;
@@ -247,6 +275,10 @@ void Config::set(const std::string& assignment) {
   const std::string name = dot == std::string::npos ? path : path.substr(dot + 1);
   const ConfigKey* key = findKey(section, name);
   if (!key) throw ConfigError("--set: unknown key '" + path + "'" + suggestion(section, name));
+  // One value: a line break would let a second assignment ride along unseen.
+  if (valueText.find_first_of("\n\r") != std::string::npos) {
+    throw ConfigError("--set " + path + ": the value holds a line break; expected one value");
+  }
   toml::table parsed;
   try {
     parsed = toml::parse("v = " + valueText);

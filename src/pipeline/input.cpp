@@ -160,6 +160,14 @@ std::unique_ptr<VolumeReader> openInput(const Config& config) {
     reader = openTiffStackReader(stack);
   } else {
     reader = openVolumeReader(path, options);
+    // A grey guide asked for by name must be there: a typo would otherwise
+    // run without it, with other results and no word of it.
+    const std::string setAt = config.origin("input.optical_dataset");
+    if (!setAt.empty() && setAt != "default" && options.readOptical && !reader->header().hasOptical) {
+      throw ConfigError(fmt::format("{}: input.optical_dataset = \"{}\": {} has no such dataset (set "
+                                    "input.read_optical = false to run without a grey guide)",
+                                    setAt, options.opticalDataset, path));
+    }
   }
   const int64_t background = config.getInt("input.background_label");
   if (background >= 0) reader = mapBackgroundToVoid(std::move(reader), static_cast<int32_t>(background));

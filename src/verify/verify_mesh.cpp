@@ -295,8 +295,12 @@ std::string formatVerifySummary(const VerifyReport& report) {
                       s.violations, s.checkedVoxels, s.unknownVoxels, s.onSurfaceVoxels, s.unresolvedVoxels,
                       s.raysCast, s.rayRetries);
   for (const SeparationViolation& v : s.listed) text += "  " + describeViolation(v) + "\n";
-  text += fmt::format("intersections:  {} intersecting triangle pairs ({} candidates)\n",
-                      m.intersections.intersectingPairs, m.intersections.candidatePairs);
+  text += fmt::format("intersections:  {} intersecting triangle pairs{} ({} candidates)\n",
+                      m.intersections.intersectingPairs,
+                      m.intersections.duplicateTriangles > 0
+                          ? fmt::format(", {} of them duplicate triangles", m.intersections.duplicateTriangles)
+                          : std::string(),
+                      m.intersections.candidatePairs);
   for (const TrianglePair& pair : m.intersections.listed) {
     text += fmt::format("  triangles {} and {}\n", pair.first, pair.second);
   }

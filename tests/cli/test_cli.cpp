@@ -66,6 +66,19 @@ TEST(Cli, IngestRoundTripsThroughVdb) {
   EXPECT_EQ(MemoryVolume::readAll(*original).labels(), MemoryVolume::readAll(*back).labels());
 }
 
+// The positional input is a path, whatever characters it holds.
+TEST(Cli, IngestTakesAPathWithQuotesAndBackslashes) {
+  ScratchDir dir;
+  const auto path = writeSmallVolume(dir);
+  const std::filesystem::path odd = dir / "a\"b\\tc.h5";
+  std::filesystem::copy_file(path, odd);
+  const auto result = runCli("-q ingest '" + odd.string() + "' -o " + (dir / "out.h5").string());
+  ASSERT_EQ(result.exitCode, 0) << result.output;
+  auto original = openVolumeReader(path);
+  auto back = openVolumeReader(dir / "out.h5");
+  EXPECT_EQ(MemoryVolume::readAll(*original).labels(), MemoryVolume::readAll(*back).labels());
+}
+
 TEST(Cli, BackgroundLabelBecomesVoid) {
   ScratchDir dir;
   const auto path = writeSmallVolume(dir);

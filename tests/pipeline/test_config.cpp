@@ -42,7 +42,22 @@ TEST(Config, UnknownKeyNamesFileLineAndSuggests) {
 }
 
 TEST(Config, UnknownSectionIsAnError) {
-  EXPECT_NE(errorOf("version = 1\n[inptu]\npath = \"x\"\n").find("unknown section [inptu]"), std::string::npos);
+  EXPECT_NE(errorOf("version = 1\n[inptu]\npath = \"x\"\n").find("unknown section [inptu] (did you mean [input]?)"),
+            std::string::npos);
+  EXPECT_NE(errorOf("version = 1\n[[input]]\npath = \"x\"\n").find("[[input]] is an array of tables"),
+            std::string::npos);
+}
+
+// A line break in --set would let a second assignment through unseen.
+TEST(Config, SetTakesOneValue) {
+  Config config;
+  try {
+    config.set("interpolate.seed=1\nversion=2");
+    FAIL() << "accepted";
+  } catch (const ConfigError& error) {
+    EXPECT_NE(std::string(error.what()).find("line break"), std::string::npos) << error.what();
+  }
+  EXPECT_EQ(config.getInt("version"), 1);
 }
 
 TEST(Config, WrongTypeNamesKeyAndExpectedType) {
@@ -73,7 +88,7 @@ TEST(Config, NonFiniteNumbersAndValuesBeyondInt32AreErrors) {
 TEST(Config, OutOfRangeAndBadChoiceAreErrors) {
   EXPECT_NE(errorOf("version = 1\n[resources]\nthreads = -3\n").find("between 0 and 4096"), std::string::npos);
   EXPECT_NE(errorOf("version = 1\n[input]\nformat = \"png\"\n").find("expected one of"), std::string::npos);
-  EXPECT_NE(errorOf("version = 2\n").find("between 1 and 1"), std::string::npos);
+  EXPECT_NE(errorOf("version = 2\n").find("expected a value of 1 (the only one this build reads)"), std::string::npos);
 }
 
 TEST(Config, MissingVersionAndSyntaxErrors) {

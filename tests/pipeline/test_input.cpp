@@ -9,7 +9,9 @@
 #include <vector>
 
 #include "grainmesh/errors.hpp"
+#include "grainmesh/io/memory_volume.hpp"
 #include "grainmesh/io/tiff_stack.hpp"
+#include "grainmesh/io/volume_io.hpp"
 #include "test_support.hpp"
 
 namespace grainmesh {
@@ -55,6 +57,29 @@ TEST(Input, AMissingRelativePathSaysWhereItWasLookedForAndWhereItIs) {
   EXPECT_NO_THROW(files = inputFiles(config));
   std::filesystem::current_path(cwd);
   EXPECT_EQ(files, std::vector<std::filesystem::path>{"in.h5"});
+}
+
+// A grey guide named in the configuration must exist; by default a volume
+// without one is read without it.
+TEST(Input, ANamedGreyDatasetThatIsMissingIsAnError) {
+  ScratchDir dir;
+  VolumeHeader header;
+  header.dims = {6, 5, 4};
+  for (int32_t z = 0; z < 4; ++z) header.knownSlices.push_back(z);
+  MemoryVolume volume(header);
+  auto writer = openVolumeWriter(dir / "v.h5", header);
+  copyVolume(volume, *writer);
+  writer->commit();
+  const std::string path = "path = \"" + (dir / "v.h5").string() + "\"\n";
+  EXPECT_FALSE(openInput(configFor(path))->header().hasOptical);
+  try {
+    openInput(configFor(path + "optical_dataset = \"/grey\"\n"));
+    FAIL() << "accepted";
+  } catch (const ConfigError& error) {
+    EXPECT_NE(std::string(error.what()).find("run.toml:4: input.optical_dataset = \"/grey\""), std::string::npos)
+        << error.what();
+    EXPECT_NE(std::string(error.what()).find("has no such dataset"), std::string::npos) << error.what();
+  }
 }
 
 TEST(Input, FilesAreTheVolumeOrEveryLabelAndGreySlice) {
