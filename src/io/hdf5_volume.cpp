@@ -116,6 +116,62 @@ std::vector<double> readDoubleDataset(hid_t file, const std::string& path, size_
   return values;
 }
 
+// Names of common third-party filters, for files that do not store one.
+const char* knownFilterName(H5Z_filter_t id) {
+  switch (id) {
+    case 307: return "bzip2";
+    case 32000: return "LZF";
+    case 32001: return "Blosc";
+    case 32004: return "LZ4";
+    case 32008: return "bitshuffle";
+    case 32015: return "Zstandard";
+    default: return "no name recorded";
+  }
+}
+
+// Whether any stored chunk went through filter `index` of the pipeline: an
+// optional filter that was missing or failed when a chunk was written is
+// skipped for that chunk (its bit in the chunk's filter mask is set).
+bool filterApplied(hid_t dataset, unsigned index) {
+  // HDF5 1.10 refuses H5S_ALL here: pass the whole dataspace.
+  H5Id space(H5Dget_space(dataset));
+  hsize_t chunks = 0;
+  if (H5Dget_num_chunks(dataset, space, &chunks) < 0) return true;
+  std::vector<hsize_t> offset(static_cast<size_t>(std::max(H5Sget_simple_extent_ndims(space), 0)));
+  for (hsize_t i = 0; i < chunks; ++i) {
+    unsigned mask = 0;
+    haddr_t address = 0;
+    hsize_t size = 0;
+    if (H5Dget_chunk_info(dataset, space, i, offset.data(), &mask, &address, &size) < 0) return true;
+    if (!(mask & (1u << index))) return true;
+  }
+  return false;
+}
+
+// A filter this HDF5 cannot decode fails only when a chunk is read, as an
+// anonymous read error: name it when the dataset is opened instead.
+void checkFilters(hid_t dataset, const std::string& path, const std::string& source) {
+  H5Id creation(H5Dget_create_plist(dataset));
+  const int filters = H5Pget_nfilters(creation);
+  for (int i = 0; i < filters; ++i) {
+    unsigned flags = 0, filterConfig = 0, decoders = 0;
+    size_t values = 0;
+    char name[256] = "";
+    const H5Z_filter_t id = H5Pget_filter2(creation, static_cast<unsigned>(i), &flags, &values, nullptr,
+                                           sizeof name, name, &filterConfig);
+    if (id < 0) throw InputError(fmt::format("{}: cannot read the filter pipeline of dataset {}", source, path));
+    if (H5Zfilter_avail(id) > 0 && H5Zget_filter_info(id, &decoders) >= 0 &&
+        (decoders & H5Z_FILTER_CONFIG_DECODE_ENABLED)) {
+      continue;
+    }
+    if ((flags & H5Z_FLAG_OPTIONAL) && !filterApplied(dataset, static_cast<unsigned>(i))) continue;
+    throw InputError(fmt::format(
+        "{}: dataset {} is compressed with HDF5 filter {} ({}), which this HDF5 library cannot decode; "
+        "install the filter's plugin (see HDF5_PLUGIN_PATH) or store the dataset with deflate or uncompressed",
+        source, path, id, name[0] ? name : knownFilterName(id)));
+  }
+}
+
 H5Id openFileForReading(const std::filesystem::path& path) {
   detail::quietHdf5Errors();
   std::error_code ec;
@@ -172,6 +228,7 @@ class Hdf5VolumeReader final : public VolumeReader {
     const bool isSigned = H5Tget_sign(type) == H5T_SGN_2;
     // Types that may hold values outside int32 are read wide and range-checked.
     wideRead_ = isSigned ? size > 4 : size > 2;
+    checkFilters(labels_, layout.labelsPath, source_);
 
     if (layout.dream3dGeometryGroup.empty()) {
       if (auto spacing = readDoubleAttribute(labels_, "spacing", 3, source_)) {
@@ -197,6 +254,7 @@ class Hdf5VolumeReader final : public VolumeReader {
         throw InputError(fmt::format("{}: optical dataset {} is not floating point; expected float32 in [0, 1]",
                                      source_, layout.opticalPath));
       }
+      checkFilters(optical_, layout.opticalPath, source_);
       header_.hasOptical = true;
     }
 
@@ -214,6 +272,7 @@ class Hdf5VolumeReader final : public VolumeReader {
         throw InputError(source_ + ": cannot read /known_slices");
       }
       detail::normalizeKnownSlices(source_, header_.dims.nz, header_.knownSlices);
+      checkUnlistedSlices();
     } else {
       // No list: a slice is known when it holds no -2 at all.
       std::vector<int32_t> slice(header_.dims.sliceVoxels());
@@ -298,6 +357,26 @@ class Hdf5VolumeReader final : public VolumeReader {
     }
     if (status < 0) {
       throw InputError(fmt::format("{}: cannot read label slice {} (truncated or damaged file?)", source_, z));
+    }
+  }
+
+  // Slices missing from /known_slices are never read again (they read as -2
+  // and get interpolated), so labels in them would be lost silently: check
+  // each once, one slice at a time.
+  void checkUnlistedSlices() {
+    if (header_.fullySegmented()) return;
+    std::vector<int32_t> slice(header_.dims.sliceVoxels());
+    for (int64_t z = 0; z < header_.dims.nz; ++z) {
+      if (header_.isKnown(z)) continue;
+      readRawLabels(z, slice);
+      const auto labelled = std::find_if(slice.begin(), slice.end(), [](int32_t v) { return v != kUnknownLabel; });
+      if (labelled == slice.end()) continue;
+      const int64_t i = labelled - slice.begin();
+      throw InputError(fmt::format(
+          "{}: slice {} is not listed in /known_slices ({} of {} slices listed) but voxel (x={}, y={}) holds "
+          "label {}; expected -2 (unknown) in every unlisted slice, or the slice listed in /known_slices",
+          source_, z, header_.knownSlices.size(), header_.dims.nz, i % header_.dims.nx, i / header_.dims.nx,
+          *labelled));
     }
   }
 

@@ -187,6 +187,8 @@ class PlyParser {
       }
     }
 
+    checkDeclaredSize();
+
     SurfaceMesh mesh;
     cursor_ = header_.bodyOffset;
     for (const auto& element : header_.elements) {
@@ -197,6 +199,10 @@ class PlyParser {
       } else {
         skipElement(element);
       }
+    }
+    if (header_.encoding == PlyEncoding::kBinaryLittleEndian && cursor_ != data_.size()) {
+      fail(fmt::format("{} bytes after the last {} element; expected the file to end there",
+                       data_.size() - cursor_, header_.elements.empty() ? "" : header_.elements.back().name));
     }
     return mesh;
   }
@@ -278,6 +284,42 @@ class PlyParser {
     }
     if (!sawFormat) fail("header has no 'format' line");
     header_.bodyOffset = position;
+  }
+
+  // The fewest bytes one element can take: binary, every scalar and list
+  // count; ASCII, one character and a separator per property.
+  size_t minimumElementBytes(const PlyElement& element) const {
+    size_t bytes = 0;
+    for (const auto& property : element.properties) {
+      if (header_.encoding == PlyEncoding::kAscii) {
+        bytes += 2;
+      } else {
+        bytes += scalarSize(property.isList ? property.countType : property.valueType);
+      }
+    }
+    return bytes;
+  }
+
+  // Counts come from the header: check them against the file before
+  // allocating, so a damaged count is an error, not an out-of-memory kill.
+  void checkDeclaredSize() const {
+    const uint64_t available = data_.size() - header_.bodyOffset;
+    // ASCII: the last value needs no separator after it.
+    const uint64_t slack = header_.encoding == PlyEncoding::kAscii ? 1 : 0;
+    uint64_t needed = 0;
+    for (const auto& element : header_.elements) {
+      const uint64_t each = minimumElementBytes(element);
+      if (each == 0 || element.count == 0) continue;
+      const uint64_t count = static_cast<uint64_t>(element.count);
+      // needed + count * each > available + slack, without overflow.
+      if (needed > available + slack || count > (available + slack - needed) / each) {
+        fail(fmt::format("truncated: the header declares {} {} elements, at least {} bytes each{}, but only {} "
+                         "bytes follow the header",
+                         element.count, element.name, each,
+                         needed > 0 ? fmt::format(" after {} bytes of the elements before", needed) : "", available));
+      }
+      needed += count * each;
+    }
   }
 
   // One value of `type` from the body; `what` describes it for messages.

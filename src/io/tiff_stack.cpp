@@ -751,12 +751,26 @@ std::vector<fs::path> listTiffFiles(const fs::path& folderOrGlob) {
     if (ec)
       throw InputError(
           fmt::format("{}: cannot list the folder ({})", folder.string(), ec.message()));
-    std::error_code typeError;
-    if (!it->is_regular_file(typeError)) continue;
     const std::string entry = it->path().filename().string();
     // Hidden files (editor backups, macOS "._" forks, our own temporary outputs) are never slices.
     if (entry.front() == '.' && !(pattern && name.front() == '.')) continue;
-    if (pattern ? wildcardMatch(name, entry) : hasTiffExtension(entry)) files.push_back(it->path());
+    if (!(pattern ? wildcardMatch(name, entry) : hasTiffExtension(entry))) continue;
+    // Skipping a matching entry would make its slice unknown, to be interpolated.
+    std::error_code typeError;
+    const fs::file_status status = it->status(typeError);  // follows symbolic links
+    if (fs::is_regular_file(status)) {
+      files.push_back(it->path());
+    } else if (std::error_code linkError; it->is_symlink(linkError) && !fs::exists(status)) {
+      throw InputError(fmt::format("{}: broken symbolic link (to {}); expected a TIFF slice image",
+                                   it->path().string(),
+                                   fs::read_symlink(it->path(), linkError).string()));
+    } else if (typeError && !fs::exists(status)) {
+      throw InputError(fmt::format("{}: cannot read the entry ({}); expected a TIFF slice image",
+                                   it->path().string(), typeError.message()));
+    } else {
+      throw InputError(fmt::format("{}: not a regular file; expected a TIFF slice image",
+                                   it->path().string()));
+    }
   }
   if (files.empty()) {
     throw InputError(

@@ -37,6 +37,28 @@ int64_t keyToId(const MDB_val& key) {
   return static_cast<int64_t>(value);
 }
 
+// LMDB reads pages through its map of data.mdb: a page past the end of a
+// truncated file raises SIGBUS. mdb_env_open reads only the meta pages (with
+// read()), so compare the file with the last page they record first.
+void checkFileSize(MDB_env* env, const std::filesystem::path& folder) {
+  MDB_envinfo info{};
+  MDB_stat stat{};
+  check(mdb_env_info(env, &info), "read environment info");
+  check(mdb_env_stat(env, &stat), "read environment stat");
+  const uint64_t needed = (static_cast<uint64_t>(info.me_last_pgno) + 1) * stat.ms_psize;
+  const std::filesystem::path file = folder / "data.mdb";
+  std::error_code error;
+  const uint64_t size = std::filesystem::file_size(file, error);
+  if (error) {
+    throw InputError(fmt::format("{}: {}: cannot read its size ({})", kStoreName, file.string(), error.message()));
+  }
+  if (size < needed) {
+    throw InputError(fmt::format("{}: {} is truncated: {} bytes, the store needs {}; remove the work folder or run "
+                                 "without --resume",
+                                 kStoreName, file.string(), size, needed));
+  }
+}
+
 using lmdb_records::append;
 using lmdb_records::PageReleaseCadence;
 using lmdb_records::Reader;
@@ -92,6 +114,7 @@ FacetStore::FacetStore(const std::filesystem::path& folder, const FacetStoreOpti
     : impl_(std::make_unique<Impl>()) {
   impl_->folder = folder;
   impl_->env = lmdb_records::openEnvironment(kStoreName, folder, options.mapSizeBytes);
+  checkFileSize(impl_->env, folder);
   Txn txn(kStoreName, impl_->env, 0);
   check(mdb_dbi_open(txn.txn, "facets", MDB_CREATE, &impl_->facets), "open facets table");
   check(mdb_dbi_open(txn.txn, "meta", MDB_CREATE, &impl_->meta), "open meta table");

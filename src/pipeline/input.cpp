@@ -3,6 +3,8 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <cctype>
+#include <filesystem>
 
 #include "grainmesh/errors.hpp"
 #include "grainmesh/io/tiff_stack.hpp"
@@ -140,11 +142,34 @@ std::unique_ptr<VolumeReader> openInput(const Config& config) {
   std::unique_ptr<VolumeReader> reader;
   if (isTiffStackInput(path, options.format)) {
     TiffStackOptions stack;
-    stack.labelFiles = listTiffFiles(path);
+    // The TIFF keys named in their messages (file:line or --set): the stack
+    // reader only sees numbers and paths.
+    auto keyError = [&](const std::string& key, const std::string& problem) {
+      const std::string origin = config.origin(key);
+      return ConfigError(fmt::format("{}key '{}': {}", origin.empty() || origin == "default" ? "" : origin + ": ", key,
+                                     problem));
+    };
+    auto listed = [&](const std::string& key, const std::string& pattern) {
+      try {
+        return listTiffFiles(pattern);
+      } catch (const InputError& error) {
+        throw InputError(fmt::format("input.{} = \"{}\": {}", key, pattern, error.what()));
+      }
+    };
+    std::string extension = std::filesystem::path(path).extension().string();
+    for (char& c : extension) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    const bool stackLike = std::filesystem::is_directory(path) || isPattern(path) || extension == ".tif" ||
+                           extension == ".tiff";
+    if (options.format == VolumeFormat::kTiffStack && !stackLike) {
+      throw keyError("input.format", fmt::format("\"tiff\", but input.path {} is not a folder, a pattern or a "
+                                                 ".tif/.tiff file",
+                                                 path));
+    }
+    stack.labelFiles = listed("path", path);
     for (int64_t index : config.getIntArray("input.slice_indices")) stack.sliceIndices.push_back(static_cast<int32_t>(index));
     const std::string grey = config.getString("input.grey");
     if (!grey.empty() && options.readOptical) {
-      stack.greyFiles = listTiffFiles(grey);
+      stack.greyFiles = listed("grey", grey);
       for (int64_t index : config.getIntArray("input.grey_slice_indices")) {
         stack.greySliceIndices.push_back(static_cast<int32_t>(index));
       }
@@ -152,6 +177,12 @@ std::unique_ptr<VolumeReader> openInput(const Config& config) {
     stack.sliceSpacing = config.getFloat("input.slice_spacing");
     const std::vector<double> pixel = config.getFloatArray("input.pixel_spacing");
     const std::vector<double> origin = config.getFloatArray("input.origin");
+    if (!(stack.sliceSpacing > 0)) {
+      throw keyError("input.slice_spacing", fmt::format("is {}; expected a positive distance", stack.sliceSpacing));
+    }
+    for (double p : pixel) {
+      if (!(p > 0)) throw keyError("input.pixel_spacing", fmt::format("holds {}; expected positive sizes", p));
+    }
     if (pixel.size() != 2) throw ConfigError("input.pixel_spacing (" + config.origin("input.pixel_spacing") + "): expected two numbers [x, y]");
     if (origin.size() != 3) throw ConfigError("input.origin (" + config.origin("input.origin") + "): expected three numbers [x, y, z]");
     stack.pixelSpacingX = pixel[0];

@@ -1,4 +1,5 @@
 // HDF5 and DREAM.3D label volumes: round trips, conventions, bad input.
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 #include <hdf5.h>
 
@@ -288,6 +289,120 @@ TEST(Hdf5VolumeBadInput, DuplicateOrOutOfRangeKnownSlices) {
     H5Fclose(file);
     EXPECT_THROW(openVolumeReader(dir / "v.h5"), InputError);
   }
+}
+
+// Replaces a file's /known_slices by `known`.
+void replaceKnownSlices(const std::filesystem::path& path, const std::vector<int32_t>& known) {
+  hid_t file = H5Fopen(path.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
+  ASSERT_GE(file, 0);
+  ASSERT_GE(H5Ldelete(file, "/known_slices", H5P_DEFAULT), 0);
+  const hsize_t count = known.size();
+  hid_t space = H5Screate_simple(1, &count, nullptr);
+  hid_t dataset = H5Dcreate2(file, "/known_slices", H5T_STD_I32LE, space, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT);
+  ASSERT_GE(dataset, 0);
+  if (!known.empty()) {
+    ASSERT_GE(H5Dwrite(dataset, H5T_NATIVE_INT32, H5S_ALL, H5S_ALL, H5P_DEFAULT, known.data()), 0);
+  }
+  H5Dclose(dataset);
+  H5Sclose(space);
+  H5Fclose(file);
+}
+
+void expectOpenFails(const std::filesystem::path& path, std::initializer_list<std::string> parts) {
+  try {
+    openVolumeReader(path);
+    ADD_FAILURE() << "no error opening " << path;
+  } catch (const InputError& error) {
+    const std::string message = error.what();
+    EXPECT_NE(message.find(path.string()), std::string::npos) << message;
+    for (const std::string& part : parts) EXPECT_NE(message.find(part), std::string::npos) << message;
+  }
+}
+
+// Unlisted slices read as -2 without being read, so labels in them were
+// replaced by interpolated ones without a word.
+TEST(Hdf5VolumeBadInput, LabelsInSlicesMissingFromKnownSlicesAreRejected) {
+  ScratchDir dir;
+  std::vector<int32_t> all(10);
+  std::iota(all.begin(), all.end(), 0);
+  MemoryVolume volume = makeVolume({4, 3, 10}, false, all);
+  writeVolumeFile(dir / "v.h5", volume);
+  replaceKnownSlices(dir / "v.h5", {0, 9});
+  expectOpenFails(dir / "v.h5", {"slice 1 is not listed in /known_slices (2 of 10 slices listed)",
+                                 fmt::format("voxel (x=0, y=0) holds label {}", volume.label(0, 0, 1)),
+                                 "expected -2 (unknown)"});
+  // An empty list names the labelled slice, not "0 known slices".
+  replaceKnownSlices(dir / "v.h5", {});
+  expectOpenFails(dir / "v.h5", {"slice 0 is not listed in /known_slices (0 of 10 slices listed)"});
+  // A label deep inside a slice that is otherwise -2.
+  MemoryVolume sparse = makeVolume({4, 3, 10}, false, {0, 9});
+  sparse.label(3, 2, 6) = 4;
+  writeVolumeFile(dir / "s.h5", sparse);
+  expectOpenFails(dir / "s.h5", {"slice 6 is not listed", "voxel (x=3, y=2) holds label 4"});
+  sparse.label(3, 2, 6) = kUnknownLabel;
+  writeVolumeFile(dir / "s.h5", sparse);
+  auto reader = openVolumeReader(dir / "s.h5");
+  expectSameVolume(sparse, *reader);
+}
+
+// A stand-in for a compression filter that a reading HDF5 may lack.
+constexpr H5Z_filter_t kTestFilterId = 400;  // 256..511: reserved for testing
+size_t xorFilter(unsigned, size_t, const unsigned[], size_t bytes, size_t*, void** buffer) {
+  auto* data = static_cast<unsigned char*>(*buffer);
+  for (size_t i = 0; i < bytes; ++i) data[i] ^= 0x5a;
+  return bytes;
+}
+const H5Z_class2_t kTestFilter = {H5Z_CLASS_T_VERS, kTestFilterId, 1, 1, "grainmesh-test-xor", nullptr, nullptr,
+                                  xorFilter};
+
+// /labels (2, 3, 4) int32, one chunk per slice, through `filter`; false if HDF5 refuses it.
+bool writeFilteredLabels(const std::filesystem::path& path, H5Z_filter_t filter, unsigned flags,
+                         const std::vector<int32_t>& data) {
+  const hsize_t shape[3] = {2, 3, 4}, chunk[3] = {1, 3, 4};
+  hid_t file = H5Fcreate(path.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT);
+  hid_t space = H5Screate_simple(3, shape, nullptr);
+  hid_t properties = H5Pcreate(H5P_DATASET_CREATE);
+  H5Pset_chunk(properties, 3, chunk);
+  bool ok = H5Pset_filter(properties, filter, flags, 0, nullptr) >= 0;
+  hid_t dataset = ok ? H5Dcreate2(file, "/labels", H5T_STD_I32LE, space, H5P_DEFAULT, properties, H5P_DEFAULT) : -1;
+  ok = dataset >= 0 && H5Dwrite(dataset, H5T_NATIVE_INT32, H5S_ALL, H5S_ALL, H5P_DEFAULT, data.data()) >= 0;
+  if (dataset >= 0) H5Dclose(dataset);
+  H5Pclose(properties);
+  H5Sclose(space);
+  H5Fclose(file);
+  H5Eclear2(H5E_DEFAULT);
+  return ok;
+}
+
+// Reading through a missing filter failed as "cannot read label slice 0
+// (truncated or damaged file?)".
+TEST(Hdf5VolumeBadInput, UnavailableFilterIsNamedWhenOpening) {
+  std::vector<int32_t> data(24);
+  std::iota(data.begin(), data.end(), 0);
+  for (unsigned flags : {0u, unsigned{H5Z_FLAG_OPTIONAL}}) {  // h5py marks LZF, Blosc etc. optional
+    ScratchDir dir;
+    ASSERT_GE(H5Zregister(&kTestFilter), 0);
+    ASSERT_TRUE(writeFilteredLabels(dir / "v.h5", kTestFilterId, flags, data));
+    {
+      auto reader = openVolumeReader(dir / "v.h5");  // with the filter, the file reads
+      EXPECT_EQ(MemoryVolume::readAll(*reader).labels(), data);
+    }
+    ASSERT_GE(H5Zunregister(kTestFilterId), 0);
+    expectOpenFails(dir / "v.h5", {"dataset /labels is compressed with HDF5 filter 400 (grainmesh-test-xor)",
+                                   "cannot decode"});
+  }
+}
+
+// An optional filter HDF5 did not have when writing was skipped for every
+// chunk (filter mask), so the file reads without it.
+TEST(Hdf5Volume, OptionalFilterSkippedWhenWritingStillReads) {
+  ScratchDir dir;
+  std::vector<int32_t> data(24, 3);
+  if (H5Zfilter_avail(32000) > 0) GTEST_SKIP() << "an LZF plugin is installed: the file would be compressed";
+  // HDF5 1.10 accepts an unregistered optional filter (LZF's id) and skips it.
+  ASSERT_TRUE(writeFilteredLabels(dir / "v.h5", 32000, H5Z_FLAG_OPTIONAL, data));
+  auto reader = openVolumeReader(dir / "v.h5");
+  EXPECT_EQ(MemoryVolume::readAll(*reader).labels(), data);
 }
 
 TEST(Hdf5Writer, UncommittedWriterLeavesNoFile) {

@@ -173,6 +173,44 @@ TEST(PlyMesh, RejectsTruncatedBinary) {
   expectInputError(dir / "cut.ply", "truncated");
 }
 
+// Replaces the first `from` in `text` by `to`.
+std::string replaced(std::string text, const std::string& from, const std::string& to) {
+  const size_t at = text.find(from);
+  EXPECT_NE(at, std::string::npos) << from;
+  if (at != std::string::npos) text.replace(at, from.size(), to);
+  return text;
+}
+
+// A damaged count used to be allocated as declared (2e9 faces: 40 GB) before any data was read.
+TEST(PlyMesh, RejectsCountsTheFileCannotHoldBeforeAllocating) {
+  ScratchDir dir;
+  writePlyMesh(dir / "m.ply", tetrahedronMesh());
+  const std::string binary = readText(dir / "m.ply");
+  writeText(dir / "faces.ply", replaced(binary, "element face 4\n", "element face 2000000000\n"));
+  expectInputError(dir / "faces.ply", "truncated: the header declares 2000000000 face elements, at least 9 bytes");
+  expectInputError(dir / "faces.ply", "only 132 bytes follow the header");  // 4 * 12 + 4 * 21
+  writeText(dir / "vertices.ply", replaced(binary, "element vertex 4\n", "element vertex 2000000000\n"));
+  expectInputError(dir / "vertices.ply", "declares 2000000000 vertex elements, at least 12 bytes each");
+
+  writePlyMesh(dir / "a.ply", tetrahedronMesh(), {.encoding = PlyEncoding::kAscii});
+  const std::string ascii = readText(dir / "a.ply");
+  writeText(dir / "ascii.ply", replaced(ascii, "element face 4\n", "element face 100000000000\n"));
+  expectInputError(dir / "ascii.ply", "truncated: the header declares 100000000000 face elements");
+  // The exact minimum is accepted: "0 0 0\n" is 6 bytes, the last value needs no newline.
+  writeText(dir / "tight.ply",
+            "ply\nformat ascii 1.0\nelement vertex 0\nproperty float x\nproperty float y\nproperty float z\n"
+            "element face 0\nproperty list uchar int vertex_indices\nproperty int label0\nproperty int label1\n"
+            "element pad 2\nproperty int a\nproperty int b\nproperty int c\nend_header\n0 0 0\n0 0 0");
+  EXPECT_EQ(readPlyMesh(dir / "tight.ply").triangleCount(), 0u);
+}
+
+TEST(PlyMesh, RejectsBytesAfterTheBinaryData) {
+  ScratchDir dir;
+  writePlyMesh(dir / "m.ply", tetrahedronMesh());
+  writeText(dir / "long.ply", readText(dir / "m.ply") + "extra");
+  expectInputError(dir / "long.ply", "5 bytes after the last face element");
+}
+
 TEST(PlyMesh, WriterRejectsInconsistentMeshAndLeavesNoFile) {
   ScratchDir dir;
   SurfaceMesh mesh = tetrahedronMesh();

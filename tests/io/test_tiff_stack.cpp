@@ -306,6 +306,38 @@ TEST(TiffStack, ListsFolderAndPatternInNaturalOrder) {
   expectError<InputError>([&] { listTiffFiles(dir / "empty"); }, {"empty", "no .tif"});
 }
 
+// A matching entry that is not a file used to be skipped, so its slice was
+// silently unknown and interpolated.
+TEST(TiffStack, ListingRejectsBrokenLinksAndFoldersAmongTheSlices) {
+  ScratchDir dir;
+  const std::vector<int32_t> labels(4, 1);
+  for (int i = 0; i < 10; ++i) {
+    writeTiffLabels(dir / fmt::format("slice_{:03}.tif", i), labels, 2, 2, {.bitsPerSample = 8});
+  }
+  fs::remove(dir / "slice_005.tif");
+  fs::create_symlink("/nonexistent", dir / "slice_005.tif");
+  for (const fs::path& listed : {dir.path(), dir.path() / "slice_*.tif"}) {
+    expectError<InputError>(
+        [&] { listTiffFiles(listed); },
+        {(dir / "slice_005.tif").string(), "broken symbolic link", "/nonexistent"});
+  }
+  // A link to a file is a slice like any other.
+  fs::remove(dir / "slice_005.tif");
+  writeTiffLabels(dir / "elsewhere.tiff.bak", labels, 2, 2, {.bitsPerSample = 8});
+  fs::create_symlink(dir / "elsewhere.tiff.bak", dir / "slice_005.tif");
+  EXPECT_EQ(listTiffFiles(dir.path()).size(), 10u);
+  // Entries that are not slices stay ignored, broken or not.
+  fs::create_symlink("/nonexistent", dir / "notes.txt");
+  fs::create_symlink("/nonexistent", dir / ".slice_011.tif");
+  EXPECT_EQ(listTiffFiles(dir.path()).size(), 10u);
+  EXPECT_EQ(listTiffFiles(dir.path() / "slice_00?.tif").size(), 10u);
+
+  fs::create_directory(dir / "slice_012.tif");
+  expectError<InputError>([&] { listTiffFiles(dir.path()); },
+                          {(dir / "slice_012.tif").string(), "not a regular file"});
+  EXPECT_EQ(listTiffFiles(dir.path() / "slice_00?.tif").size(), 10u);
+}
+
 TEST(TiffStack, ConvertsToHdf5AndBack) {
   ScratchDir dir;
   TiffStackOptions options{

@@ -110,6 +110,32 @@ TEST(FacetStore, CorruptRecordsAreInputErrors) {
   EXPECT_THROW(decodeFacetRecord(trailing), InputError);
 }
 
+// LMDB maps data.mdb: reading a page past the end of a truncated file was a
+// SIGBUS (grainmesh glue, run --resume), not an error.
+TEST(FacetStore, TruncatedDataFileIsAnInputError) {
+  testing::ScratchDir scratch;
+  const FacetRecord big = sampleRecord(5, 4000);  // about 470 KB
+  {
+    FacetStore store(scratch / "store");
+    std::vector<std::pair<int64_t, const FacetRecord*>> batch;
+    for (int64_t id = 0; id < 5; ++id) batch.push_back({id, &big});
+    store.putBatch(batch);
+  }
+  const std::filesystem::path file = scratch / "store" / "data.mdb";
+  ASSERT_GT(std::filesystem::file_size(file), 2000000u);
+  std::filesystem::resize_file(file, 1000000);
+  try {
+    FacetStore store(scratch / "store");
+    store.forEach([](int64_t, const FacetRecord&) {});
+    ADD_FAILURE() << "no error for a truncated store";
+  } catch (const InputError& e) {
+    const std::string message = e.what();
+    EXPECT_NE(message.find(file.string() + " is truncated: 1000000 bytes, the store needs "), std::string::npos)
+        << message;
+    EXPECT_NE(message.find("remove the work folder"), std::string::npos) << message;
+  }
+}
+
 TEST(FacetStore, UnusableFolderIsAResourceError) {
   testing::ScratchDir scratch;
   // A regular file where the store's folder should be.

@@ -82,6 +82,25 @@ TEST(Input, ANamedGreyDatasetThatIsMissingIsAnError) {
   }
 }
 
+// The stack reader sees only numbers and paths: the keys are named here.
+TEST(Input, BadTiffStackSettingsNameTheirKey) {
+  ScratchDir dir;
+  for (int z = 0; z < 3; ++z) writeSlice(dir / fmt::format("s_{}.tif", z), 1, 4);
+  const std::string path = "path = \"" + dir.path().string() + "\"\n";
+  auto messageOf = [&](const std::string& extra) {
+    try {
+      openInput(configFor(path + extra));
+    } catch (const Error& error) {
+      return std::string(error.what());
+    }
+    return std::string("accepted");
+  };
+  EXPECT_NE(messageOf("pixel_spacing = [1.0, -1.0]\n").find("run.toml:4: key 'input.pixel_spacing': holds -1"),
+            std::string::npos);
+  EXPECT_NE(messageOf("slice_spacing = 0.0\n").find("key 'input.slice_spacing': is 0"), std::string::npos);
+  EXPECT_NE(messageOf("grey = \"" + (dir / "nothere").string() + "\"\n").find("input.grey = "), std::string::npos);
+}
+
 TEST(Input, FilesAreTheVolumeOrEveryLabelAndGreySlice) {
   ScratchDir dir;
   EXPECT_EQ(inputFiles(configFor("path = \"" + (dir / "v.h5").string() + "\"\n")),

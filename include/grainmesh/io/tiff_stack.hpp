@@ -44,7 +44,8 @@ std::unique_ptr<VolumeReader> openTiffStackReader(const TiffStackOptions& option
 // file name part holds '*' (any run of characters) or '?' (one character),
 // e.g. "seg/slice_*.tif". A plain file path lists itself. Sorted in natural
 // order (digit runs compare as numbers: slice_2 before slice_10). Throws
-// InputError when the folder is missing or nothing matches.
+// InputError when the folder is missing, nothing matches, or a matching entry
+// is not a regular file (a broken symbolic link, a folder).
 std::vector<std::filesystem::path> listTiffFiles(const std::filesystem::path& folderOrGlob);
 
 // Slice index taken from a file name: its last run of digits (extension

@@ -47,7 +47,8 @@ struct FacetPutOptions {
 
 class FacetStore {
  public:
-  // Opens (creating if needed) the store in `folder`. Throws ResourceError.
+  // Opens (creating if needed) the store in `folder`. Throws ResourceError,
+  // or InputError for a data file shorter than its pages (truncated).
   explicit FacetStore(const std::filesystem::path& folder, const FacetStoreOptions& options = {});
   ~FacetStore();
   FacetStore(const FacetStore&) = delete;
