@@ -147,6 +147,7 @@ void checkInputSeparates(const SimplifyArguments& arguments, const VolumeReadOpt
 // self-intersection search: degenerate and duplicate triangles, bad label
 // pairs, open, non-manifold and misoriented edges). Indices are the file's.
 void checkInputMesh(const SimplifyArguments& arguments, const SurfaceMesh& mesh) {
+  const auto start = std::chrono::steady_clock::now();
   validateMeshIndices(mesh);
   const MeshCheckOptions options{.maxListed = 1};
   MeshCheckStats stats;
@@ -192,6 +193,8 @@ void checkInputMesh(const SimplifyArguments& arguments, const SurfaceMesh& mesh)
                                  "`grainmesh extract` (`grainmesh verify` lists every problem)",
                                  arguments.mesh, fmt::join(problems, "; ")));
   }
+  spdlog::info("input check: {} is a closed surface ({} triangles, {} edges) in {:.2f} s", arguments.mesh,
+               mesh.triangles.size(), edges.edges, secondsSince(start));
 }
 
 void run(const SimplifyArguments& arguments, const GlobalOptions& global) {
