@@ -9,8 +9,8 @@ sparse region ids, speckle noise or a checkerboard), then
     thread, no per-facet pass, no smoothing, interrupted then --resume, two
     MPI ranks, VDB input;
 and checks every surface verifies (0 voxels on the wrong side, 0 intersecting
-triangles: a run's own verification, then `grainmesh verify` of its written
-surface.ply against its work/volume.h5) and that the runs promised to be
+triangles: a run's own verification, then `grainmesh verify` of each of its written
+surface.ply, .drc and .dream3d against its work/volume.h5) and that the runs promised to be
 identical (tiled, one thread, resumed, MPI, VDB) give the plain run's
 surface.ply and surface.drc byte for byte. A case's seed fixes everything, so a failure is reproduced with
 `--first SEED --cases 1`.
@@ -187,9 +187,14 @@ def check_case(seed, binary, work):
             continue
         # The delivered file, judged from outside against the volume the run
         # made it from (work/volume.h5: the interpolated or ingested labels).
-        code, out = run(binary, "-q", "verify", work / name / "work" / "volume.h5", work / name / "surface.ply")
-        if code:
-            failures.append((f"{name}: verify surface.ply", f"exit {code} {out}"))
+        # Every delivered file: the .drc is quantised on the run's grid and the
+        # .dream3d holds float32, each must separate the voxels as the PLY does.
+        for output in ("surface.ply", "surface.drc", "surface.dream3d"):
+            if not (work / name / output).exists():
+                continue
+            code, out = run(binary, "-q", "verify", work / name / "work" / "volume.h5", work / name / output)
+            if code:
+                failures.append((f"{name}: verify {output}", f"exit {code} {out}"))
         if kind != "verify":
             for output in ("surface.ply", "surface.drc"):
                 plain = work / "run" / output

@@ -64,6 +64,8 @@ struct ConfigOptions {
 void addConfigOptions(CLI::App& command, ConfigOptions& options);
 // Defaults, then the file (if any), then each --set in order.
 Config resolveConfig(const ConfigOptions& options);
+// `text` as a TOML basic string (for Config::set of a path from the command line).
+std::string tomlBasicString(const std::string& text);
 
 }  // namespace grainmesh::cli
 

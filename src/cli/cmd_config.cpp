@@ -24,6 +24,23 @@ VolumeReadOptions labelsOnlyReadOptions(const std::string& volumePath, const std
   return readOptions;
 }
 
+// `text` as a TOML basic string: any path, quotes and backslashes included.
+std::string tomlBasicString(const std::string& text) {
+  std::string quoted = "\"";
+  for (const char c : text) {
+    const auto byte = static_cast<unsigned char>(c);
+    if (c == '"' || c == '\\') {
+      quoted += '\\';
+      quoted += c;
+    } else if (byte < 0x20 || byte == 0x7f) {
+      quoted += fmt::format("\\u{:04X}", byte);
+    } else {
+      quoted += c;
+    }
+  }
+  return quoted + "\"";
+}
+
 Config resolveConfig(const ConfigOptions& options) {
   Config config = options.file.empty() ? Config() : Config::load(options.file);
   for (const std::string& assignment : options.assignments) config.set(assignment);

@@ -15,22 +15,6 @@
 namespace grainmesh::cli {
 namespace {
 
-// `text` as a TOML basic string: any path, quotes and backslashes included.
-std::string tomlBasicString(const std::string& text) {
-  std::string quoted = "\"";
-  for (const char c : text) {
-    const auto byte = static_cast<unsigned char>(c);
-    if (c == '"' || c == '\\') {
-      quoted += '\\';
-      quoted += c;
-    } else if (byte < 0x20 || byte == 0x7f) {
-      quoted += fmt::format("\\u{:04X}", byte);
-    } else {
-      quoted += c;
-    }
-  }
-  return quoted + "\"";
-}
 
 void setup(CLI::App& app, GlobalOptions& global) {
   auto* command = app.add_subcommand("ingest", "Convert an input volume or TIFF stack to .vdb or .h5");

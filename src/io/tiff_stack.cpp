@@ -376,6 +376,9 @@ void decodeGrey(TiffHandle& handle, const TiffLayout& layout, const fs::path& pa
 // ---------------------------------------------------------------------------
 // The stack
 
+// At most this many unknown slices between two segmented ones (docs/formats.md).
+constexpr int64_t kMaxUnknownSlicesBetweenKnown = 10000;
+
 struct SliceFile {
   fs::path path;
   int32_t index = 0;
@@ -468,6 +471,19 @@ class TiffStackReader final : public VolumeReader {
       throw InputError(
           fmt::format("{}: slice indices span {}..{}; expected a range of at most {} slices",
                       source_, minIndex, maxIndex, std::numeric_limits<int32_t>::max()));
+    }
+    // Serial sections are segmented every few slices: a gap of thousands is
+    // a slice number misread from a name, and would make a huge volume of
+    // unknown slices (hours of interpolation, gigabytes written).
+    for (size_t i = 1; i < labels_.size(); ++i) {
+      const int64_t gap = labels_[i].index - labels_[i - 1].index - 1;
+      if (gap > kMaxUnknownSlicesBetweenKnown) {
+        throw InputError(fmt::format(
+            "{} and {}: slice indices {} and {} leave {} unknown slices between them; expected at most {} (check "
+            "the slice numbers in the file names, or give input.slice_indices)",
+            labels_[i - 1].path.string(), labels_[i].path.string(), labels_[i - 1].index, labels_[i].index, gap,
+            kMaxUnknownSlicesBetweenKnown));
+      }
     }
     firstIndex_ = minIndex;
     if (!grey_.empty()) {

@@ -1,6 +1,7 @@
 #include "grainmesh/pipeline/input.hpp"
 
 #include <fmt/format.h>
+#include <spdlog/spdlog.h>
 
 #include <algorithm>
 #include <cctype>
@@ -191,6 +192,13 @@ std::unique_ptr<VolumeReader> openInput(const Config& config) {
     reader = openTiffStackReader(stack);
   } else {
     reader = openVolumeReader(path, options);
+    for (const char* key : {"input.grey", "input.slice_indices", "input.grey_slice_indices", "input.slice_spacing",
+                            "input.pixel_spacing", "input.origin"}) {
+      const std::string setAt = config.origin(key);
+      if (!setAt.empty() && setAt != "default") {
+        spdlog::warn("{}: {} applies to TIFF stacks only; {} carries its own, so it is ignored", setAt, key, path);
+      }
+    }
     // A grey guide asked for by name must be there: a typo would otherwise
     // run without it, with other results and no word of it.
     const std::string setAt = config.origin("input.optical_dataset");

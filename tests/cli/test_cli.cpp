@@ -133,6 +133,21 @@ TEST(Cli, FullDiskIsAResourceErrorAndLeavesNoPartialFile) {
 namespace grainmesh {
 namespace {
 
+// info reads what a run reads: a TIFF folder too, with its [input] settings.
+TEST(Cli, InfoDescribesATiffStackFolder) {
+  testing::ScratchDir dir;
+  std::filesystem::create_directories(dir / "stack");
+  for (int index : {0, 4}) {
+    std::vector<int32_t> labels(6 * 5, index + 1);
+    writeTiffLabels(dir / "stack" / ("slice_" + std::to_string(index) + ".tif"), labels, 6, 5, TiffWriteOptions{});
+  }
+  const auto result = testing::runCli("info " + (dir / "stack").string() + " --set input.slice_spacing=3");
+  ASSERT_EQ(result.exitCode, 0) << result.output;
+  EXPECT_NE(result.output.find("6 x 5 x 5 (x, y, z)"), std::string::npos) << result.output;
+  EXPECT_NE(result.output.find("spacing:       1 1 3"), std::string::npos) << result.output;
+  EXPECT_NE(result.output.find("known slices:  2 of 5 (0,4)"), std::string::npos) << result.output;
+}
+
 TEST(Cli, IngestReadsATiffStackFromAFolderWithSpacingFromTheConfig) {
   testing::ScratchDir dir;
   std::filesystem::create_directories(dir / "stack");

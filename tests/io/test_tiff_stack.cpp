@@ -498,6 +498,14 @@ TEST_F(TiffStackBadInput, DuplicateSliceIndices) {
       {"a_01.tif", "c_2.tif", "index 5"});
 }
 
+// Two names 1e8 apart once made ingest start writing a 1e8-slice volume.
+TEST_F(TiffStackBadInput, AHugeGapBetweenSliceNumbersIsRefused) {
+  const fs::path a = label("s_0.tif"), b = label("s_10002.tif");
+  expectError<InputError>([&] { openTiffStackReader({.labelFiles = {a, b}}); },
+                          {"s_0.tif", "s_10002.tif", "10001 unknown slices", "at most 10000"});
+  EXPECT_NO_THROW(openTiffStackReader({.labelFiles = {a, b}, .sliceIndices = {0, 10001}}));
+}
+
 TEST_F(TiffStackBadInput, FileNameWithoutDigits) {
   const fs::path file = label("slice.tif");
   expectError<InputError>([&] { openTiffStackReader({.labelFiles = {file}}); },
