@@ -9,7 +9,6 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
-#include <regex>
 #include <string>
 
 #include "grainmesh/errors.hpp"
@@ -68,12 +67,36 @@ std::string formatBytes(int64_t bytes) {
 int64_t parseBytes(const std::string& text) {
   const std::string expected = "'" + text + "' is not a size; expected e.g. \"2GiB\", \"512MiB\" or a byte count";
   // A decimal number (no sign, no hex), then an optional unit in one word.
-  static const std::regex pattern(R"(^\s*([0-9]+(\.[0-9]*)?([eE][0-9]+)?)\s*([A-Za-z]*)\s*$)");
-  std::smatch match;
-  if (!std::regex_match(text, match, pattern)) throw ConfigError(expected);
-  const double number = std::stod(match[1].str());
-  std::string unit = match[4].str();
-  for (char& c : unit) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  // By hand: <regex> draws GCC 12 maybe-uninitialized warnings.
+  size_t pos = 0;
+  auto isDigit = [&](size_t at) { return at < text.size() && std::isdigit(static_cast<unsigned char>(text[at])); };
+  auto skipDigits = [&] {
+    const size_t start = pos;
+    while (isDigit(pos)) ++pos;
+    return pos > start;
+  };
+  auto skipSpaces = [&] {
+    while (pos < text.size() && std::isspace(static_cast<unsigned char>(text[pos]))) ++pos;
+  };
+  skipSpaces();
+  const size_t numberStart = pos;
+  if (!skipDigits()) throw ConfigError(expected);
+  if (pos < text.size() && text[pos] == '.') {
+    ++pos;
+    skipDigits();
+  }
+  if (pos < text.size() && (text[pos] == 'e' || text[pos] == 'E') && isDigit(pos + 1)) {
+    ++pos;
+    skipDigits();
+  }
+  const double number = std::stod(text.substr(numberStart, pos - numberStart));
+  skipSpaces();
+  std::string unit;
+  while (pos < text.size() && std::isalpha(static_cast<unsigned char>(text[pos]))) {
+    unit += static_cast<char>(std::tolower(static_cast<unsigned char>(text[pos++])));
+  }
+  skipSpaces();
+  if (pos != text.size()) throw ConfigError(expected);
   double factor = 0;
   if (unit.empty() || unit == "b") factor = 1;
   else if (unit == "k" || unit == "kib") factor = 1024.0;
