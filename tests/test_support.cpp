@@ -12,6 +12,8 @@
 #include <cstdio>
 #include <cstdlib>
 
+#include "grainmesh/io/volume_io.hpp"
+
 namespace grainmesh::testing {
 
 ScratchDir::ScratchDir() {
@@ -73,6 +75,20 @@ MemoryVolume synthVolume(SynthShape shape, Dims dims, int64_t grains, uint64_t s
 std::filesystem::path sharedDataFile(const std::string& name) {
   const std::filesystem::path path = std::filesystem::path(GRAINMESH_SHARED_DATA) / name;
   return std::filesystem::exists(path) ? path : std::filesystem::path{};
+}
+
+std::filesystem::path writeUniformVolume(const std::filesystem::path& path, Dims dims, int32_t label) {
+  VolumeHeader header;
+  header.dims = dims;
+  for (int32_t z = 0; z < dims.nz; ++z) header.knownSlices.push_back(z);
+  MemoryVolume volume(header);
+  for (int64_t z = 0; z < dims.nz; ++z)
+    for (int64_t y = 0; y < dims.ny; ++y)
+      for (int64_t x = 0; x < dims.nx; ++x) volume.label(x, y, z) = label;
+  auto writer = openVolumeWriter(path, header);
+  copyVolume(volume, *writer);
+  writer->commit();
+  return path;
 }
 
 std::string readBytes(const std::filesystem::path& path) {

@@ -47,6 +47,10 @@ std::string runThenKillNine(const std::filesystem::path& config, int64_t pauseAf
 // seed matter for voronoi (0 grains: the generator's default).
 MemoryVolume synthVolume(SynthShape shape, Dims dims, int64_t grains = 0, uint64_t seed = 1);
 
+// Writes a fully segmented HDF5 volume of `dims` whose every voxel holds
+// `label` (kVoidLabel: all void), and returns `path`.
+std::filesystem::path writeUniformVolume(const std::filesystem::path& path, Dims dims, int32_t label);
+
 // ../shared/data/NAME, or empty if the shared folder is absent.
 std::filesystem::path sharedDataFile(const std::string& name);
 

@@ -75,16 +75,7 @@ TEST(ExtractCli, BadInputAndUsageExitCodes) {
 // would verify.
 TEST(ExtractCli, AnAllVoidVolumeIsAnInputError) {
   ScratchDir dir;
-  VolumeHeader header;
-  header.dims = {4, 4, 3};
-  for (int32_t z = 0; z < 3; ++z) header.knownSlices.push_back(z);
-  MemoryVolume volume(header);
-  for (int64_t z = 0; z < 3; ++z)
-    for (int64_t y = 0; y < 4; ++y)
-      for (int64_t x = 0; x < 4; ++x) volume.label(x, y, z) = kVoidLabel;
-  auto writer = openVolumeWriter(dir / "void.h5", header);
-  copyVolume(volume, *writer);
-  writer->commit();
+  testing::writeUniformVolume(dir / "void.h5", {4, 4, 3}, kVoidLabel);
   const auto result = runCli("-q extract " + (dir / "void.h5").string() + " -o " + (dir / "m.ply").string());
   EXPECT_EQ(result.exitCode, 3) << result.output;
   EXPECT_NE(result.output.find("every voxel is void"), std::string::npos) << result.output;

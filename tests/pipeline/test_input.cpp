@@ -63,13 +63,7 @@ TEST(Input, AMissingRelativePathSaysWhereItWasLookedForAndWhereItIs) {
 // without one is read without it.
 TEST(Input, ANamedGreyDatasetThatIsMissingIsAnError) {
   ScratchDir dir;
-  VolumeHeader header;
-  header.dims = {6, 5, 4};
-  for (int32_t z = 0; z < 4; ++z) header.knownSlices.push_back(z);
-  MemoryVolume volume(header);
-  auto writer = openVolumeWriter(dir / "v.h5", header);
-  copyVolume(volume, *writer);
-  writer->commit();
+  testing::writeUniformVolume(dir / "v.h5", {6, 5, 4}, 0);
   const std::string path = "path = \"" + (dir / "v.h5").string() + "\"\n";
   EXPECT_FALSE(openInput(configFor(path))->header().hasOptical);
   try {
