@@ -1,3 +1,7 @@
+// GCC 12 reports -Wmaybe-uninitialized inside <regex>'s automaton (a false
+// positive, with the sanitizer build's flags), which the XML checks below use.
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+
 #include "grainmesh/io/dream3d_mesh.hpp"
 
 #include <gtest/gtest.h>
