@@ -254,6 +254,21 @@ TiffLayout inspectTiff(TiffHandle& handle, const fs::path& path, TiffRole role) 
           fmt::format("{}: is a palette-colour image; expected a greyscale image", file));
     }
   }
+  // A header claiming far more pixels than the file could hold (no codec
+  // here packs more than about 2730:1) would make the reader allocate for
+  // them: a damaged file, not a reason to run out of memory.
+  if (compression == COMPRESSION_NONE || compression == COMPRESSION_PACKBITS || compression == COMPRESSION_LZW ||
+      compression == COMPRESSION_DEFLATE || compression == COMPRESSION_ADOBE_DEFLATE) {
+    constexpr double kMaxCodecRatio = 4096;
+    std::error_code sizeError;
+    const auto fileBytes = static_cast<double>(fs::file_size(path, sizeError));
+    const double imageBytes = static_cast<double>(layout.width) * layout.height * (layout.bitsPerSample / 8.0);
+    if (!sizeError && imageBytes > fileBytes * kMaxCodecRatio) {
+      throw InputError(fmt::format("{}: the header claims a {} x {} image ({:.0f} bytes), far more than a {}-byte "
+                                   "file can hold; the file is damaged",
+                                   file, layout.width, layout.height, imageBytes, fileBytes));
+    }
+  }
   layout.tiled = TIFFIsTiled(tiff);
   if (layout.tiled) {
     if (!TIFFGetField(tiff, TIFFTAG_TILEWIDTH, &layout.tileWidth) ||

@@ -459,6 +459,22 @@ TEST_F(TiffStackBadInput, TruncatedPixelDataFailsWhenTheSliceIsRead) {
   EXPECT_EQ(::testing::internal::GetCapturedStderr(), "");
 }
 
+// A small file whose header claims a huge image once ran the reader out of
+// memory (exit 4); it is a damaged file.
+TEST_F(TiffStackBadInput, AHeaderClaimingFarMorePixelsThanTheFileHoldsIsRefused) {
+  const fs::path file = dir_ / "s5.tif";
+  writeDirectoryFirstTiff(file, 32, 16);
+  std::fstream patch(file, std::ios::binary | std::ios::in | std::ios::out);
+  const unsigned char huge[2] = {0x60, 0xea};  // 60000, little-endian
+  for (std::streamoff valueAt : {18, 30}) {  // ImageWidth and ImageLength, the first two entries
+    patch.seekp(valueAt);
+    patch.write(reinterpret_cast<const char*>(huge), 2);
+  }
+  patch.close();
+  expectError<InputError>([&] { openTiffStackReader({.labelFiles = {file}}); },
+                          {"s5.tif", "60000 x 60000", "damaged"});
+}
+
 TEST_F(TiffStackBadInput, FileChangedAfterOpening) {
   const fs::path file = label("s1.tif");
   auto reader = openTiffStackReader({.labelFiles = {file}});
