@@ -228,6 +228,8 @@ class Hdf5VolumeReader final : public VolumeReader {
     const bool isSigned = H5Tget_sign(type) == H5T_SGN_2;
     // Types that may hold values outside int32 are read wide and range-checked.
     wideRead_ = isSigned ? size > 4 : size > 2;
+    // uint64 values above INT64_MAX would be clamped by an int64 read.
+    unsignedWideRead_ = !isSigned && size > 4;
     checkFilters(labels_, layout.labelsPath, source_);
 
     if (layout.dream3dGeometryGroup.empty()) {
@@ -266,10 +268,29 @@ class Hdf5VolumeReader final : public VolumeReader {
       }
       H5Id space(H5Dget_space(known));
       const hssize_t count = H5Sget_simple_extent_npoints(space);
-      header_.knownSlices.resize(static_cast<size_t>(std::max<hssize_t>(count, 0)));
+      const size_t slices = static_cast<size_t>(std::max<hssize_t>(count, 0));
+      // Read wide, so an index beyond int32 is reported as it is, not clamped.
+      const bool unsignedKnown = H5Tget_sign(knownType) == H5T_SGN_NONE;
+      std::vector<uint64_t> unsignedIndices(unsignedKnown ? slices : 0);
+      std::vector<int64_t> signedIndices(unsignedKnown ? 0 : slices);
       if (count > 0 &&
-          H5Dread(known, H5T_NATIVE_INT32, H5S_ALL, H5S_ALL, H5P_DEFAULT, header_.knownSlices.data()) < 0) {
+          (unsignedKnown
+               ? H5Dread(known, H5T_NATIVE_UINT64, H5S_ALL, H5S_ALL, H5P_DEFAULT, unsignedIndices.data())
+               : H5Dread(known, H5T_NATIVE_INT64, H5S_ALL, H5S_ALL, H5P_DEFAULT, signedIndices.data())) < 0) {
         throw InputError(source_ + ": cannot read /known_slices");
+      }
+      header_.knownSlices.resize(slices);
+      for (size_t i = 0; i < slices; ++i) {
+        const bool fits = unsignedKnown ? unsignedIndices[i] < static_cast<uint64_t>(header_.dims.nz)
+                                        : signedIndices[i] >= 0 && signedIndices[i] < header_.dims.nz;
+        if (!fits) {
+          throw InputError(fmt::format("{}: known slice {} is outside the volume (expected 0..{})", source_,
+                                       unsignedKnown ? fmt::format("{}", unsignedIndices[i])
+                                                     : fmt::format("{}", signedIndices[i]),
+                                       header_.dims.nz - 1));
+        }
+        header_.knownSlices[i] =
+            static_cast<int32_t>(unsignedKnown ? static_cast<int64_t>(unsignedIndices[i]) : signedIndices[i]);
       }
       detail::normalizeKnownSlices(source_, header_.dims.nz, header_.knownSlices);
       checkUnlistedSlices();
@@ -344,6 +365,16 @@ class Hdf5VolumeReader final : public VolumeReader {
     herr_t status;
     if (!wideRead_) {
       status = H5Dread(labels_, H5T_NATIVE_INT32, memorySpace, fileSpace, H5P_DEFAULT, labels.data());
+    } else if (unsignedWideRead_) {
+      unsignedWide_.resize(labels.size());
+      status = H5Dread(labels_, H5T_NATIVE_UINT64, memorySpace, fileSpace, H5P_DEFAULT, unsignedWide_.data());
+      for (size_t i = 0; status >= 0 && i < unsignedWide_.size(); ++i) {
+        if (unsignedWide_[i] > static_cast<uint64_t>(std::numeric_limits<int32_t>::max())) {
+          throw InputError(fmt::format("{}: label {} at voxel (x={}, y={}, z={}) does not fit in int32", source_,
+                                       unsignedWide_[i], i % header_.dims.nx, i / header_.dims.nx, z));
+        }
+        labels[i] = static_cast<int32_t>(unsignedWide_[i]);
+      }
     } else {
       wide_.resize(labels.size());
       status = H5Dread(labels_, H5T_NATIVE_INT64, memorySpace, fileSpace, H5P_DEFAULT, wide_.data());
@@ -411,6 +442,8 @@ class Hdf5VolumeReader final : public VolumeReader {
   H5Id file_, labels_, optical_;
   int rank_ = 3;
   bool wideRead_ = false;
+  bool unsignedWideRead_ = false;
+  std::vector<uint64_t> unsignedWide_;
   std::vector<int64_t> wide_;
 };
 

@@ -274,6 +274,38 @@ TEST(Hdf5VolumeBadInput, NotAnHdf5File) {
   EXPECT_THROW(openVolumeReader(dir / "v.h5"), InputError);
 }
 
+// Wide values are named as they are, not as HDF5's conversion clamps them.
+TEST(Hdf5VolumeBadInput, WideValuesAreReportedUnclamped) {
+  auto messageOf = [](const std::filesystem::path& path) {
+    try {
+      openVolumeReader(path);
+    } catch (const InputError& error) {
+      return std::string(error.what());
+    }
+    return std::string("accepted");
+  };
+  ScratchDir dir;
+  std::vector<uint64_t> labels(8, 1);
+  labels[3] = (uint64_t{1} << 63) + 5;
+  writeRawLabels(dir / "u.h5", H5T_STD_U64LE, H5T_NATIVE_UINT64, labels.data(), {2, 2, 2});
+  const std::string label = messageOf(dir / "u.h5");
+  EXPECT_NE(label.find("label 9223372036854775813 at voxel (x=1, y=1, z=0)"), std::string::npos) << label;
+
+  std::vector<int32_t> full(8, 1);
+  writeRawLabels(dir / "k.h5", H5T_STD_I32LE, H5T_NATIVE_INT32, full.data(), {2, 2, 2});
+  hid_t file = H5Fopen((dir / "k.h5").c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
+  const std::vector<uint64_t> known{0, (uint64_t{1} << 32) + 3};
+  const hsize_t count = known.size();
+  hid_t space = H5Screate_simple(1, &count, nullptr);
+  hid_t dataset = H5Dcreate2(file, "/known_slices", H5T_STD_U64LE, space, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT);
+  H5Dwrite(dataset, H5T_NATIVE_UINT64, H5S_ALL, H5S_ALL, H5P_DEFAULT, known.data());
+  H5Dclose(dataset);
+  H5Sclose(space);
+  H5Fclose(file);
+  const std::string slice = messageOf(dir / "k.h5");
+  EXPECT_NE(slice.find("known slice 4294967299 is outside the volume"), std::string::npos) << slice;
+}
+
 TEST(Hdf5VolumeBadInput, DuplicateOrOutOfRangeKnownSlices) {
   for (std::vector<int32_t> known : {std::vector<int32_t>{0, 0}, std::vector<int32_t>{0, 5}}) {
     ScratchDir dir;
