@@ -1103,7 +1103,10 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
     if (config.getBool("verify.enabled") && verifyFits) {
       stopIfSignalled("after the outputs, before verification");
       auto verifyStart = Clock::now();
-      const VerifyReport verifyReport = verifyMesh(*volume, surface, VerifyOptions{}, progress);
+      VerifyReport verifyReport = verifyMesh(*volume, surface, VerifyOptions{}, progress);
+      // Name the delivered copy of these labels where there is one: work/ is
+      // safe to delete after the run.
+      if (fs::exists(out / "interpolated.h5")) verifyReport.volumeSource = (out / "interpolated.h5").string();
       writeVerifyReportJson(out / "verify.json", verifyReport);
       result.verified = true;
       result.verifyPassed = verifyReport.passed();

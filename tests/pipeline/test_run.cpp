@@ -564,6 +564,8 @@ TEST_F(RunCli, AFreshRunReplacesTheEarlierRunsFilesAndItsLogRecordsTheEnd) {
   ASSERT_EQ(runCli("-q run " + config("again").string()).exitCode, 0);
   EXPECT_TRUE(fs::exists(out / "surface.drc") && fs::exists(out / "surface.dream3d"));
   EXPECT_NE(readBytes(out / "run.log").find("run finished"), std::string::npos);  // -q quiets the terminal only
+  // The report names the delivered volume, not work/ (safe to delete).
+  EXPECT_EQ(readJson(out / "verify.json")["volume"]["source"], (out / "interpolated.h5").string());
 
   const auto fewer = runCli("-q run " + config("again").string() +
                             " --set output.draco=false --set output.dream3d=false --set output.interpolated=false");
