@@ -80,11 +80,15 @@ std::string inputPath(const Config& config) {
   const std::filesystem::path given(path);
   if (given.is_relative() && !isPattern(path) && !std::filesystem::exists(given, error)) {
     const std::string origin = config.origin("input.path");
-    std::string message = fmt::format("input.path \"{}\" ({}): no such file or folder in the current folder {}; "
-                                      "relative paths of a configuration are taken from the folder grainmesh runs "
-                                      "in",
-                                      path, origin, std::filesystem::current_path(error).string());
     const std::filesystem::path configFolder = originFile(origin).parent_path();
+    const std::string here = std::filesystem::current_path(error).string();
+    // Only a path from a configuration file needs the note on relative paths.
+    std::string message =
+        originFile(origin).empty()
+            ? fmt::format("{}: no such file or folder in the current folder {}", path, here)
+            : fmt::format("input.path \"{}\" ({}): no such file or folder in the current folder {}; relative paths "
+                          "of a configuration are taken from the folder grainmesh runs in",
+                          path, origin, here);
     if (!configFolder.empty() && std::filesystem::exists(configFolder / given, error)) {
       message += fmt::format(" ({} exists: run from {} or give an absolute path)", (configFolder / given).string(),
                              configFolder.string());

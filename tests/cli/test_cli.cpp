@@ -66,6 +66,15 @@ TEST(Cli, IngestRoundTripsThroughVdb) {
   EXPECT_EQ(MemoryVolume::readAll(*original).labels(), MemoryVolume::readAll(*back).labels());
 }
 
+// A path typed on the command line is not "input.path of a configuration".
+TEST(Cli, AMissingPositionalInputIsNamedPlainly) {
+  const auto result = testing::runCli("-q ingest nothere-15.h5 -o out.h5");
+  EXPECT_EQ(result.exitCode, 3) << result.output;
+  EXPECT_NE(result.output.find("nothere-15.h5: no such file or folder in the current folder"), std::string::npos)
+      << result.output;
+  EXPECT_EQ(result.output.find("relative paths of a configuration"), std::string::npos) << result.output;
+}
+
 // The positional input is a path, whatever characters it holds.
 TEST(Cli, IngestTakesAPathWithQuotesAndBackslashes) {
   ScratchDir dir;
