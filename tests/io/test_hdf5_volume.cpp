@@ -274,6 +274,19 @@ TEST(Hdf5VolumeBadInput, NotAnHdf5File) {
   EXPECT_THROW(openVolumeReader(dir / "v.h5"), InputError);
 }
 
+// Adds /known_slices of `count` values, stored as `fileType`, to a file.
+void addKnownSlices(const std::filesystem::path& path, hid_t fileType, hid_t memoryType, const void* data,
+                    size_t count) {
+  hid_t file = H5Fopen(path.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
+  const hsize_t size = count;
+  hid_t space = H5Screate_simple(1, &size, nullptr);
+  hid_t dataset = H5Dcreate2(file, "/known_slices", fileType, space, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT);
+  H5Dwrite(dataset, memoryType, H5S_ALL, H5S_ALL, H5P_DEFAULT, data);
+  H5Dclose(dataset);
+  H5Sclose(space);
+  H5Fclose(file);
+}
+
 // Wide values are named as they are, not as HDF5's conversion clamps them.
 TEST(Hdf5VolumeBadInput, WideValuesAreReportedUnclamped) {
   auto messageOf = [](const std::filesystem::path& path) {
@@ -293,15 +306,8 @@ TEST(Hdf5VolumeBadInput, WideValuesAreReportedUnclamped) {
 
   std::vector<int32_t> full(8, 1);
   writeRawLabels(dir / "k.h5", H5T_STD_I32LE, H5T_NATIVE_INT32, full.data(), {2, 2, 2});
-  hid_t file = H5Fopen((dir / "k.h5").c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
   const std::vector<uint64_t> known{0, (uint64_t{1} << 32) + 3};
-  const hsize_t count = known.size();
-  hid_t space = H5Screate_simple(1, &count, nullptr);
-  hid_t dataset = H5Dcreate2(file, "/known_slices", H5T_STD_U64LE, space, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT);
-  H5Dwrite(dataset, H5T_NATIVE_UINT64, H5S_ALL, H5S_ALL, H5P_DEFAULT, known.data());
-  H5Dclose(dataset);
-  H5Sclose(space);
-  H5Fclose(file);
+  addKnownSlices(dir / "k.h5", H5T_STD_U64LE, H5T_NATIVE_UINT64, known.data(), known.size());
   const std::string slice = messageOf(dir / "k.h5");
   EXPECT_NE(slice.find("known slice 4294967299 is outside the volume"), std::string::npos) << slice;
 }
@@ -311,14 +317,7 @@ TEST(Hdf5VolumeBadInput, DuplicateOrOutOfRangeKnownSlices) {
     ScratchDir dir;
     std::vector<int32_t> labels(8, 1);
     writeRawLabels(dir / "v.h5", H5T_STD_I32LE, H5T_NATIVE_INT32, labels.data(), {2, 2, 2});
-    hid_t file = H5Fopen((dir / "v.h5").c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
-    hsize_t count = known.size();
-    hid_t space = H5Screate_simple(1, &count, nullptr);
-    hid_t dataset = H5Dcreate2(file, "/known_slices", H5T_STD_I32LE, space, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT);
-    H5Dwrite(dataset, H5T_NATIVE_INT32, H5S_ALL, H5S_ALL, H5P_DEFAULT, known.data());
-    H5Dclose(dataset);
-    H5Sclose(space);
-    H5Fclose(file);
+    addKnownSlices(dir / "v.h5", H5T_STD_I32LE, H5T_NATIVE_INT32, known.data(), known.size());
     EXPECT_THROW(openVolumeReader(dir / "v.h5"), InputError);
   }
 }
