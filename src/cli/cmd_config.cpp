@@ -14,6 +14,11 @@ void addConfigOptions(CLI::App& command, ConfigOptions& options) {
 }
 
 VolumeReadOptions labelsOnlyReadOptions(const std::string& volumePath, const std::string& dataset) {
+  if (formatFromPath(volumePath) == VolumeFormat::kVdb && dataset != "/labels") {
+    throw ConfigError(fmt::format("--dataset {}: {} is a VDB volume, which has no datasets (--dataset names an "
+                                  "HDF5 dataset or a DREAM.3D FeatureIds path)",
+                                  dataset, volumePath));
+  }
   VolumeReadOptions readOptions;
   readOptions.readOptical = false;
   if (formatFromPath(volumePath) == VolumeFormat::kDream3d) {

@@ -38,6 +38,7 @@ void setup(CLI::App& app, GlobalOptions&) {
     Config config = resolveConfig(*options);
     config.set("input.path=" + tomlBasicString(*path));
     if (!dataset->empty()) {
+      (void)labelsOnlyReadOptions(*path, *dataset);  // refuses --dataset for a VDB volume
       const bool dream3d = formatFromPath(*path) == VolumeFormat::kDream3d;
       config.set(std::string(dream3d ? "input.dream3d_feature_ids=" : "input.labels_dataset=") +
                  tomlBasicString(*dataset));

@@ -88,6 +88,19 @@ TEST(Cli, IngestTakesAPathWithQuotesAndBackslashes) {
   EXPECT_EQ(MemoryVolume::readAll(*original).labels(), MemoryVolume::readAll(*back).labels());
 }
 
+// A VDB volume has no datasets: --dataset for one is an error, not ignored.
+TEST(Cli, DatasetForAVdbVolumeIsAUsageError) {
+  ScratchDir dir;
+  const auto path = writeSmallVolume(dir);
+  ASSERT_EQ(runCli("-q ingest " + path.string() + " -o " + (dir / "v.vdb").string()).exitCode, 0);
+  for (const std::string command : {"info", "extract"}) {
+    const std::string output = command == "extract" ? " -o " + (dir / "m.ply").string() : "";
+    const auto result = runCli("-q " + command + " " + (dir / "v.vdb").string() + " --dataset /grains" + output);
+    EXPECT_EQ(result.exitCode, code(ExitCode::kUsage)) << command << ": " << result.output;
+    EXPECT_NE(result.output.find("is a VDB volume"), std::string::npos) << result.output;
+  }
+}
+
 TEST(Cli, BackgroundLabelBecomesVoid) {
   ScratchDir dir;
   const auto path = writeSmallVolume(dir);
