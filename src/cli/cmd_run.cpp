@@ -104,16 +104,11 @@ class RunLog {
   static constexpr size_t kBufferedLines = 10000;
   static constexpr const char* kPattern = "[%Y-%m-%d %H:%M:%S.%e] [%l] %v";
 
-  static void remove(std::shared_ptr<spdlog::sinks::sink>& sink) {
+  template <class Sink>
+  static void remove(std::shared_ptr<Sink>& sink) {
     if (!sink) return;
     auto& sinks = spdlog::default_logger()->sinks();
     sinks.erase(std::remove(sinks.begin(), sinks.end(), sink), sinks.end());
-    sink.reset();
-  }
-  template <class Sink>
-  static void remove(std::shared_ptr<Sink>& sink) {
-    std::shared_ptr<spdlog::sinks::sink> base = sink;
-    remove(base);
     sink.reset();
   }
 

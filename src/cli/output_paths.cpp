@@ -38,9 +38,10 @@ void checkOutputPath(const std::string& what, const std::filesystem::path& path,
 
 namespace {
 
-CLI::Validator numberAbove(double bound, bool orEqual, const std::string& name) {
+// A finite number for which `accepts` holds; `expected` completes the message.
+CLI::Validator finiteNumber(bool (*accepts)(double), const char* expected, const std::string& name) {
   return CLI::Validator(
-      [bound, orEqual](std::string& text) -> std::string {
+      [accepts, expected](std::string& text) -> std::string {
         double value = 0;
         size_t used = 0;
         try {
@@ -48,15 +49,19 @@ CLI::Validator numberAbove(double bound, bool orEqual, const std::string& name) 
         } catch (const std::exception&) {
           used = 0;
         }
-        const bool fits = used == text.size() && std::isfinite(value) && (orEqual ? value >= bound : value > bound);
-        return fits ? std::string() : fmt::format("{} is not a number {} {}", text, orEqual ? ">=" : ">", bound);
+        const bool fits = used == text.size() && std::isfinite(value) && accepts(value);
+        return fits ? std::string() : fmt::format("{} is not a number {}", text, expected);
       },
       name);
 }
 
 }  // namespace
 
-CLI::Validator nonNegativeNumber() { return numberAbove(0, true, "NUMBER >= 0"); }
-CLI::Validator positiveNumber() { return numberAbove(0, false, "NUMBER > 0"); }
+CLI::Validator nonNegativeNumber() {
+  return finiteNumber([](double value) { return value >= 0; }, ">= 0", "NUMBER >= 0");
+}
+CLI::Validator positiveNumber() {
+  return finiteNumber([](double value) { return value > 0; }, "> 0", "NUMBER > 0");
+}
 
 }  // namespace grainmesh::cli

@@ -124,10 +124,15 @@ int64_t distinctCount(std::vector<Point>& points) {
 
 // Distinct positions among the vertices that triangles use: what the reader
 // must find again after merging points.
-int64_t distinctUsedPositions(const SurfaceMesh& mesh) {
+std::vector<bool> usedVertices(const SurfaceMesh& mesh) {
   std::vector<bool> used(mesh.vertices.size(), false);
   for (const auto& triangle : mesh.triangles)
     for (int32_t v : triangle) used[v] = true;
+  return used;
+}
+
+int64_t distinctUsedPositions(const SurfaceMesh& mesh) {
+  const std::vector<bool> used = usedVertices(mesh);
   std::vector<Vec3> positions;
   for (size_t v = 0; v < mesh.vertices.size(); ++v) {
     if (used[v]) positions.push_back(mesh.vertices[v]);
@@ -136,14 +141,15 @@ int64_t distinctUsedPositions(const SurfaceMesh& mesh) {
 }
 
 // The distinct float32 positions of the vertices that triangles use, sorted.
+std::array<float, 3> asFloat(const Vec3& p) {
+  return {static_cast<float>(p[0]), static_cast<float>(p[1]), static_cast<float>(p[2])};
+}
+
 std::vector<std::array<float, 3>> usedFloatPositions(const SurfaceMesh& mesh) {
-  std::vector<bool> used(mesh.vertices.size(), false);
-  for (const auto& triangle : mesh.triangles)
-    for (int32_t v : triangle) used[v] = true;
+  const std::vector<bool> used = usedVertices(mesh);
   std::vector<std::array<float, 3>> positions;
   for (size_t v = 0; v < mesh.vertices.size(); ++v) {
-    const Vec3& p = mesh.vertices[v];
-    if (used[v]) positions.push_back({static_cast<float>(p[0]), static_cast<float>(p[1]), static_cast<float>(p[2])});
+    if (used[v]) positions.push_back(asFloat(mesh.vertices[v]));
   }
   positions.resize(static_cast<size_t>(distinctCount(positions)));
   return positions;
@@ -219,8 +225,7 @@ std::unique_ptr<draco::Mesh> buildDracoMesh(const SurfaceMesh& mesh, int64_t exp
       draco.AddAttribute(position, false, static_cast<uint32_t>(mesh.vertices.size() + cornerValues));
   draco::PointAttribute* positions = draco.attribute(positionId);
   for (size_t v = 0; v < mesh.vertices.size(); ++v) {
-    const std::array<float, 3> p{static_cast<float>(mesh.vertices[v][0]), static_cast<float>(mesh.vertices[v][1]),
-                                 static_cast<float>(mesh.vertices[v][2])};
+    const std::array<float, 3> p = asFloat(mesh.vertices[v]);
     positions->SetAttributeValue(draco::AttributeValueIndex(static_cast<uint32_t>(v)), p.data());
   }
   if (grid) {
@@ -483,8 +488,7 @@ std::unique_ptr<AtomicOutputPath> writeOneFile(const std::filesystem::path& path
     }
     if (exactPositions(options)) {
       std::vector<std::array<float, 3>> decoded;
-      for (const Vec3& p : check.mesh.vertices)
-        decoded.push_back({static_cast<float>(p[0]), static_cast<float>(p[1]), static_cast<float>(p[2])});
+      for (const Vec3& p : check.mesh.vertices) decoded.push_back(asFloat(p));
       decoded.resize(static_cast<size_t>(distinctCount(decoded)));
       const std::vector<std::array<float, 3>> expected = usedFloatPositions(mesh);
       const auto differ = std::mismatch(expected.begin(), expected.end(), decoded.begin(), decoded.end());
@@ -496,8 +500,7 @@ std::unique_ptr<AtomicOutputPath> writeOneFile(const std::filesystem::path& path
       }
     }
     if (decodedPositions) {
-      for (const Vec3& p : check.mesh.vertices)
-        decodedPositions->push_back({static_cast<float>(p[0]), static_cast<float>(p[1]), static_cast<float>(p[2])});
+      for (const Vec3& p : check.mesh.vertices) decodedPositions->push_back(asFloat(p));
     }
   }
 
@@ -705,7 +708,7 @@ SurfaceMesh readDracoMeshParts(std::span<const std::filesystem::path> paths) {
     std::vector<int32_t> merged(part.vertices.size());
     for (size_t v = 0; v < part.vertices.size(); ++v) {
       const Vec3& p = part.vertices[v];
-      const std::array<float, 3> key{static_cast<float>(p[0]), static_cast<float>(p[1]), static_cast<float>(p[2])};
+      const std::array<float, 3> key = asFloat(p);
       auto [it, inserted] = vertexAt.emplace(positionKey(key), static_cast<int32_t>(mesh.vertices.size()));
       if (inserted) mesh.vertices.push_back(p);
       merged[v] = it->second;

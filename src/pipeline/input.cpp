@@ -66,6 +66,12 @@ std::filesystem::path originFile(const std::string& origin) {
 }
 
 // A folder/glob of TIFF slices names its files by '*' and '?' (listTiffFiles).
+// Where `key` was set ("FILE:LINE" or "--set KEY"), or "" for its default.
+std::string setAt(const Config& config, const std::string& key) {
+  const std::string origin = config.origin(key);
+  return origin == "default" ? std::string() : origin;
+}
+
 bool isPattern(const std::string& path) { return path.find_first_of("*?") != std::string::npos; }
 
 std::string inputPath(const Config& config) {
@@ -150,9 +156,8 @@ std::unique_ptr<VolumeReader> openInput(const Config& config) {
     // The TIFF keys named in their messages (file:line or --set): the stack
     // reader only sees numbers and paths.
     auto keyError = [&](const std::string& key, const std::string& problem) {
-      const std::string origin = config.origin(key);
-      return ConfigError(fmt::format("{}key '{}': {}", origin.empty() || origin == "default" ? "" : origin + ": ", key,
-                                     problem));
+      const std::string origin = setAt(config, key);
+      return ConfigError(fmt::format("{}key '{}': {}", origin.empty() ? "" : origin + ": ", key, problem));
     };
     auto listed = [&](const std::string& key, const std::string& pattern) {
       try {
@@ -198,18 +203,18 @@ std::unique_ptr<VolumeReader> openInput(const Config& config) {
     reader = openVolumeReader(path, options);
     for (const char* key : {"input.grey", "input.slice_indices", "input.grey_slice_indices", "input.slice_spacing",
                             "input.pixel_spacing", "input.origin"}) {
-      const std::string setAt = config.origin(key);
-      if (!setAt.empty() && setAt != "default") {
-        spdlog::warn("{}: {} applies to TIFF stacks only; {} carries its own, so it is ignored", setAt, key, path);
+      const std::string origin = setAt(config, key);
+      if (!origin.empty()) {
+        spdlog::warn("{}: {} applies to TIFF stacks only; {} carries its own, so it is ignored", origin, key, path);
       }
     }
     // A grey guide asked for by name must be there: a typo would otherwise
     // run without it, with other results and no word of it.
-    const std::string setAt = config.origin("input.optical_dataset");
-    if (!setAt.empty() && setAt != "default" && options.readOptical && !reader->header().hasOptical) {
+    const std::string opticalSetAt = setAt(config, "input.optical_dataset");
+    if (!opticalSetAt.empty() && options.readOptical && !reader->header().hasOptical) {
       throw ConfigError(fmt::format("{}: input.optical_dataset = \"{}\": {} has no such dataset (set "
                                     "input.read_optical = false to run without a grey guide)",
-                                    setAt, options.opticalDataset, path));
+                                    opticalSetAt, options.opticalDataset, path));
     }
   }
   const int64_t background = config.getInt("input.background_label");

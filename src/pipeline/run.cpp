@@ -402,10 +402,10 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
   // All that can be checked without the folder, before anything in it
   // changes: a typo in the input path or a bad value must not cost the
   // previous run's results.
-  {
-    auto opened = openInput(config);
-    (void)positionGridFromConfig(config, opened->header());
-  }
+  // The input opened here is the one stage 1 reads (opened once: an HDF5
+  // input's unlisted slices are all read on opening).
+  std::unique_ptr<VolumeReader> inputVolume = openInput(config);
+  const PositionGrid positions = positionGridFromConfig(config, inputVolume->header());  // of every vertex
   (void)memoryLimitBytes(config);
   (void)interpolateOptionsFromConfig(config);
   (void)simplifyOptionsFromConfig(config);
@@ -468,6 +468,11 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
   };
   const int64_t memoryLimit = memoryLimitBytes(config);
 
+  auto stopIfSignalled = [&](const char* where) {
+    if (options.stopRequested && options.stopRequested->load()) {
+      throw InterruptedError(fmt::format("stopped by a signal {}; run again with --resume to continue", where));
+    }
+  };
   auto checkpoint = [&, batches = int64_t{0}](const char* stage) mutable {
     if (options.pauseStage.empty() || options.pauseStage == stage) ++batches;
     const bool pauseHere = options.pauseRank < 0 || options.pauseRank == cluster.rank();
@@ -475,18 +480,11 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
       std::ofstream(options.pauseMarker) << getpid() << '\n';
       for (;;) std::this_thread::sleep_for(std::chrono::seconds(1));
     }
-    if (options.stopRequested && options.stopRequested->load()) {
-      throw InterruptedError("stopped by a signal at a unit boundary; run again with --resume to continue");
-    }
+    stopIfSignalled("at a unit boundary");
     if (options.maxSeconds > 0 && since(start) > options.maxSeconds) {
       throw InterruptedError(fmt::format("--max-time {} s reached at a unit boundary; run again with --resume to "
                                          "continue",
                                          options.maxSeconds));
-    }
-  };
-  auto stopIfSignalled = [&](const char* where) {
-    if (options.stopRequested && options.stopRequested->load()) {
-      throw InterruptedError(fmt::format("stopped by a signal {}; run again with --resume to continue", where));
     }
   };
   json report = {{"config_fingerprint", fingerprint}, {"stages", json::object()}};
@@ -507,12 +505,10 @@ RunResult runPipeline(const Config& config, const RunOptions& options, ProgressS
                                   "--stop-after volume` first",
                                   work.string()));
   }
-  PositionGrid positions;  // of every vertex: snapped by extraction and the simplifier
   {
     auto stageStart = Clock::now();
-    auto input = openInput(config);
+    const std::unique_ptr<VolumeReader> input = std::move(inputVolume);
     const VolumeHeader& header = input->header();
-    positions = positionGridFromConfig(config, header);  // a bad setting stops here, before the long stages
     if (positions.kind == PositionGrid::Kind::kDraco) {
       spdlog::info("positions: a {}-bit Draco grid of step {:g} (1/{:g} of the smallest voxel spacing)",
                    positions.bits, positions.step,
